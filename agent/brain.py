@@ -1,0 +1,298 @@
+"""One robot's brain: Algorithm 1 of the paper, driven over a Transport.
+
+The brain is the only place where a robot's decisions are made, and it talks
+to its peers and to the field only through :class:`swarm.transport.Transport`
+messages.  The in-process swarm and the per-process Zenoh agent both run this
+class unchanged; given the same messages it computes the same bits.
+
+One iteration, in lockstep with the peers (each phase has a deadline):
+
+1. ``measure``  take a sample at the current position (the field answers);
+2. ``state``    exchange positions, compute the Voronoi cell and neighbours;
+3. ``samples``  hand own samples lying in a peer's cell to that peer, once;
+4. estimate     fit the GP and predict mean and spread on the grid;
+5. ``consensus`` t_c rounds of neighbour averaging of the policy's vector;
+6. decide       the policy's hybrid controller, then one control step;
+7. ``detect`` / ``sources``  declare found sources and merge the peers';
+8. ``estimate`` publish what an observer needs (cell, GP mean, mode);
+9. ``status``   ask the experiment supervisor whether the run is over.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.dynamics import DoubleIntegrator
+from agent.gp import GaussianProcess
+from agent.grid import Bounds, Grid
+from agent.policy import Decision, Policy
+from agent.settings import Settings
+from agent.voronoi import cell_labels, neighbours
+from swarm.consensus import average_consensus
+from swarm.messages import Message, pack_array, pack_mask, unpack_array
+from swarm.transport import Transport
+
+
+class FieldUnavailable(RuntimeError):
+    """The field did not answer a query within the deadline."""
+
+
+class _Clock:
+    """Accumulates the time spent computing (not waiting) in one iteration."""
+
+    def __init__(self) -> None:
+        self.elapsed = 0.0
+        self._start = 0.0
+
+    def __enter__(self) -> _Clock:
+        self._start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.elapsed += time.perf_counter() - self._start
+
+
+@dataclass
+class SampleSet:
+    """A robot's data set: its own samples and those handed to it by peers."""
+
+    points: list[tuple[float, float]] = field(default_factory=list)
+    values: list[float] = field(default_factory=list)
+    own: list[int] = field(default_factory=list)  # indices of own samples
+    sent: dict[int, set[int]] = field(default_factory=dict)  # peer -> own indices sent
+
+    def add(self, point: np.ndarray, value: float, own: bool) -> None:
+        if own:
+            self.own.append(len(self.values))
+        self.points.append((float(point[0]), float(point[1])))
+        self.values.append(float(value))
+
+    @property
+    def X(self) -> np.ndarray:
+        return np.array(self.points, dtype=float).reshape(-1, 2)
+
+    @property
+    def y(self) -> np.ndarray:
+        return np.array(self.values, dtype=float)
+
+
+class Brain:
+    """The decision logic of robot ``robot_id``; see the module docstring for one iteration."""
+
+    def __init__(
+        self,
+        robot_id: int,
+        start: tuple[float, float],
+        bounds: Bounds,
+        transport: Transport,
+        policy: Policy,
+        settings: Settings | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.id = robot_id
+        self.settings = settings or Settings()
+        self.transport = transport
+        self.policy = policy
+        self.seed = seed
+        self.grid = Grid(bounds, self.settings.grid_size)
+        self.dynamics = DoubleIntegrator()
+        self.state = np.concatenate([self.grid.to_unit(start), np.zeros(2)])
+        self.gp = GaussianProcess(self.settings.gp)
+        self.samples = SampleSet()
+        self.known: dict[int, tuple[float, float]] = {}  # declared source id -> position
+        self.positions: dict[int, np.ndarray] = {}
+        self.labels = np.full(self.grid.n, robot_id)
+        self.cell = np.ones(self.grid.n, dtype=bool)
+        self.neighbours: frozenset[int] = frozenset()
+        self.mean = np.zeros(self.grid.n)
+        self.std = np.zeros(self.grid.n)
+        self.clock = _Clock()
+        self.decision_ms: list[float] = []
+        self.mode = "warmup"
+        policy.attach(self)
+
+    # -- views used by policies --------------------------------------------------
+    @property
+    def position(self) -> np.ndarray:
+        """Current position in metres."""
+        return self.grid.from_unit(self.state[:2])
+
+    def in_cell(self, point: np.ndarray) -> bool:
+        """Whether ``point`` (metres) is closer to this robot than to any known peer."""
+        d = {i: float(np.sum((p - point) ** 2)) for i, p in self.positions.items()}
+        return min(d, key=lambda i: (d[i], i)) == self.id
+
+    # -- Algorithm 1 -------------------------------------------------------------
+    async def run(self, max_iters: int) -> int:
+        """Iterate until the supervisor says every source is found or ``max_iters``; returns t."""
+        for t in range(max_iters):
+            if await self.iterate(t):
+                return t + 1
+        return max_iters
+
+    async def iterate(self, t: int) -> bool:
+        """One iteration of Algorithm 1; True when the run is over."""
+        self.clock = _Clock()
+        value = await self.take_sample(t)
+        with self.clock:
+            self.samples.add(self.position, value, own=True)
+        await self.update_voronoi(t)
+        await self.hand_off_samples(t)
+        with self.clock:
+            self.estimate()
+            local = self.policy.local_coefficients(self, t)
+        averaged = await self.neighbour_consensus(t, local)
+        with self.clock:
+            decision = self.policy.decide(self, t, averaged)
+            self.move(decision)
+            self.policy.after_move(self, t, decision)
+        await self.identify_sources(t, decision)
+        self.decision_ms.append(1e3 * self.clock.elapsed)
+        await self.report(t, decision)
+        return await self.finished(t)
+
+    # -- the phases --------------------------------------------------------------
+    async def _ask_field(self, kind: str, t: int, body: dict) -> Mapping:
+        reply = await self.transport.request(
+            Message(kind, self.id, t, body=body), self.settings.timeout
+        )
+        if reply is None:
+            raise FieldUnavailable(
+                f"robot {self.id}: the field did not answer '{kind}' at iteration {t} "
+                f"within {self.settings.timeout:g} s"
+            )
+        return reply.body
+
+    async def take_sample(self, t: int) -> float:
+        body = await self._ask_field("measure", t, {"position": tuple(self.position)})
+        return float(body["value"])
+
+    async def update_voronoi(self, t: int) -> None:
+        """Exchange positions with every live peer and recompute the cell."""
+        await self.transport.publish(
+            Message(
+                "state",
+                self.id,
+                t,
+                body={
+                    "position": tuple(self.position),
+                    "velocity": tuple(self.state[2:]),
+                    "mode": self.mode,
+                },
+            )
+        )
+        peers = self.transport.alive() - {self.id}
+        got = await self.transport.collect("state", t, 0, peers, self.settings.timeout)
+        with self.clock:
+            self.positions = {self.id: self.position}
+            self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
+            self.labels = cell_labels(self.grid, self.positions)
+            self.cell = self.labels == self.id
+            self.neighbours = neighbours(self.grid, self.labels, self.id)
+
+    async def hand_off_samples(self, t: int) -> None:
+        """Send each own sample lying in a peer's cell to that peer, once; take theirs."""
+        peers = sorted(set(self.positions) - {self.id})
+        if not peers:
+            return
+        with self.clock:
+            ids = sorted(self.positions)
+            pos = np.array([self.positions[i] for i in ids])
+            own = np.array(self.samples.own)
+            pts = self.samples.X[own]
+            owner = np.array(ids)[np.argmin(((pts[:, None, :] - pos[None]) ** 2).sum(-1), axis=1)]
+            outgoing = {}
+            for j in peers:
+                sent = self.samples.sent.setdefault(j, set())
+                idx = [int(i) for i in own[owner == j] if int(i) not in sent]
+                sent.update(idx)
+                outgoing[j] = idx
+        for j in peers:
+            idx = outgoing[j]
+            await self.transport.publish(
+                Message(
+                    "samples",
+                    self.id,
+                    t,
+                    to=j,
+                    body={
+                        "points": [self.samples.points[i] for i in idx],
+                        "values": [self.samples.values[i] for i in idx],
+                    },
+                )
+            )
+        got = await self.transport.collect("samples", t, 0, peers, self.settings.timeout)
+        with self.clock:
+            for msg in got.values():
+                for p, v in zip(msg.body["points"], msg.body["values"], strict=True):
+                    self.samples.add(np.asarray(p), v, own=False)
+
+    def estimate(self) -> None:
+        """Fit the GP to the data set and predict mean and spread on the grid."""
+        self.gp.fit(self.samples.X, self.samples.y)
+        self.mean, self.std = self.gp.predict(self.grid.points, return_std=True)
+
+    async def neighbour_consensus(self, t: int, local: np.ndarray | None) -> np.ndarray | None:
+        if local is None:
+            return None
+        rounds = self.settings.consensus_rounds
+        if rounds == 0:
+            return local
+        value, _ = await average_consensus(
+            self.transport, t, local, self.neighbours, rounds, self.settings.timeout
+        )
+        return value
+
+    def move(self, decision: Decision) -> None:
+        self.mode = decision.mode
+        self.state = self.dynamics.step(self.state, decision.u)
+
+    async def identify_sources(self, t: int, decision: Decision) -> None:
+        """Source identification at the new position, then merge every peer's declarations."""
+        if self.settings.found_rule == "paper" or decision.mode == "seeking":
+            body = await self._ask_field("detect", t, {"position": tuple(self.position)})
+            if body["id"] is not None:
+                self.known.setdefault(int(body["id"]), tuple(body["position"]))
+        ids = sorted(self.known)
+        await self.transport.publish(
+            Message(
+                "sources",
+                self.id,
+                t,
+                body={"ids": ids, "positions": [self.known[i] for i in ids]},
+            )
+        )
+        peers = set(self.positions) - {self.id}
+        got = await self.transport.collect("sources", t, 0, peers, self.settings.timeout)
+        for msg in got.values():
+            for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
+                self.known.setdefault(int(i), tuple(p))
+
+    async def report(self, t: int, decision: Decision) -> None:
+        """Publish what an observer needs to score and draw the run."""
+        await self.transport.publish(
+            Message(
+                "estimate",
+                self.id,
+                t,
+                body={
+                    "position": tuple(self.position),
+                    "mode": decision.mode,
+                    "target": None if decision.target is None else tuple(decision.target),
+                    "cell": pack_mask(self.cell),
+                    "mean": pack_array(self.mean[self.cell]),
+                    "decision_ms": self.decision_ms[-1],
+                },
+            )
+        )
+
+    async def finished(self, t: int) -> bool:
+        body = await self._ask_field("status", t, {"known": sorted(self.known)})
+        return bool(body["all_found"])
+
+
+__all__ = ["Brain", "FieldUnavailable", "SampleSet", "unpack_array"]

@@ -1,0 +1,176 @@
+"""Gaussian-process estimate of the field, fitted by maximum marginal likelihood.
+
+The model is the paper's: ``sigma_f^2 * RBF(l) + white noise`` with the
+hyperparameters ``(sigma_f, l, sigma_n)`` chosen by maximising the log marginal
+likelihood (Eq. 3).  The kernel objects are scikit-learn's, so the model is
+exactly the one ``GaussianProcessRegressor`` would build; the fitting loop is
+ours because the authors' way (ten random restarts, every iteration) costs
+hundreds of milliseconds a step.
+
+How it stays correct while being fast:
+
+* **Warm start.**  The data set grows by a few points per iteration, so the
+  optimum moves little.  Each fit starts L-BFGS-B from the previous optimum,
+  using the analytic gradient, and converges in a handful of evaluations.
+* **Periodic multi-start.**  Every ``restart_every`` fits (and on the first
+  fit) the optimiser also starts from a fixed set of length scales spanning
+  the bounds and keeps the best, so a warm start cannot trap the model in a
+  local optimum for long.  The starts are deterministic, so a fit is a pure
+  function of the data.
+* **One factorisation per fit.**  After the fit the Cholesky factor is turned
+  into an explicit inverse once, so predicting the mean and the variance on
+  the 2500 grid points is two matrix products instead of a triangular solve
+  with 2500 right-hand sides.
+
+The predictions agree with scikit-learn's ``GaussianProcessRegressor`` at the
+same hyperparameters to round-off; ``tests/test_gp.py`` checks that.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_solve, cholesky, solve_triangular
+from scipy.linalg.lapack import dpotrf as _potrf
+from scipy.linalg.lapack import dpotri as _potri
+from scipy.optimize import minimize
+from scipy.spatial.distance import cdist
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+@dataclass(frozen=True)
+class GPSettings:
+    """Hyperparameter model and fitting budget (defaults follow the authors' bounds)."""
+
+    length_scale: float = 1.0
+    length_scale_bounds: tuple[float, float] = (0.5, 2.0)
+    signal_variance: float = 0.01
+    signal_variance_bounds: tuple[float, float] = (1e-5, 1e1)
+    noise_variance: float = 1e-5
+    noise_variance_bounds: tuple[float, float] = (1e-8, 1e-2)
+    jitter: float = 1e-10
+    max_iter: int = 30
+    restart_every: int = 10
+    restart_length_scales: tuple[float, ...] = (0.5, 1.0, 2.0)
+
+
+def make_kernel(s: GPSettings) -> Kernel:
+    """The paper's kernel as scikit-learn objects."""
+    return ConstantKernel(s.signal_variance, s.signal_variance_bounds) * RBF(
+        s.length_scale, s.length_scale_bounds
+    ) + WhiteKernel(s.noise_variance, s.noise_variance_bounds)
+
+
+class GaussianProcess:
+    """A GP regressor on 2-D points with warm-started marginal-likelihood fits."""
+
+    def __init__(self, settings: GPSettings | None = None) -> None:
+        self.settings = settings or GPSettings()
+        self.kernel: Kernel = make_kernel(self.settings)
+        self._fits = 0
+        self.X = np.empty((0, 2))
+        self.y = np.empty(0)
+        self._alpha = np.empty(0)
+        self._kinv = np.empty((0, 0))
+        self.log_marginal_likelihood = float("nan")
+
+    # -- fitting -----------------------------------------------------------------
+    def _nlml(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+        """Negative log marginal likelihood and its gradient in log-hyperparameters.
+
+        This is scikit-learn's ``log_marginal_likelihood`` specialised to the
+        kernel ``C * RBF + White`` (theta = log of constant, length scale and
+        noise), reusing the pairwise distances of the fit; ``tests/test_gp.py``
+        checks value and gradient against scikit-learn's own.
+        """
+        c, ell, s = np.exp(theta)
+        E = np.exp(self._sqdist * (-0.5 / ell**2))
+        cE = c * E
+        K = cE.copy()
+        K[np.diag_indices_from(K)] += s + self.settings.jitter
+        L, info = _potrf(K, lower=1, clean=1, overwrite_a=1)
+        if info != 0:
+            return 1e25, np.zeros_like(theta)
+        alpha = cho_solve((L, True), self.y, check_finite=False)
+        kinv, _ = _potri(L, lower=1)
+        kinv = np.tril(kinv) + np.tril(kinv, -1).T
+        lml = (
+            -0.5 * float(self.y @ alpha)
+            - float(np.log(np.diag(L)).sum())
+            - 0.5 * len(self.y) * _LOG_2PI
+        )
+        inner = np.outer(alpha, alpha)
+        inner -= kinv
+        ic = inner * cE
+        grad = 0.5 * np.array([ic.sum(), (ic * self._sqdist).sum() / ell**2, s * np.trace(inner)])
+        return -lml, -grad
+
+    def _optimise(self, theta0: np.ndarray) -> tuple[np.ndarray, float]:
+        res = minimize(
+            self._nlml,
+            theta0,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=self.kernel.bounds,
+            options={"maxiter": self.settings.max_iter},
+        )
+        return np.asarray(res.x), float(res.fun)
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> GaussianProcess:
+        """Fit hyperparameters to (X, y) starting from the previous optimum, then factorise."""
+        self.X = np.asarray(X, dtype=float).reshape(-1, 2)
+        self.y = np.asarray(y, dtype=float).ravel()
+        if len(self.y) >= 2:
+            self._sqdist = cdist(self.X, self.X, "sqeuclidean")
+            starts = [self.kernel.theta]
+            if self._fits % self.settings.restart_every == 0:
+                base = make_kernel(self.settings)
+                for ell in self.settings.restart_length_scales:
+                    starts.append(
+                        base.clone_with_theta(base.theta).set_params(k1__k2__length_scale=ell).theta
+                    )
+            best_theta, best = starts[0], np.inf
+            for theta0 in starts:
+                theta, value = self._optimise(np.clip(theta0, *self.kernel.bounds.T))
+                if value < best:
+                    best_theta, best = theta, value
+            self.kernel = self.kernel.clone_with_theta(best_theta)
+            self.log_marginal_likelihood = -best
+        self._fits += 1
+        self._factorise()
+        return self
+
+    def _factorise(self) -> None:
+        K = self.kernel(self.X)
+        K[np.diag_indices_from(K)] += self.settings.jitter
+        L = cholesky(K, lower=True, check_finite=False)
+        self._alpha = cho_solve((L, True), self.y, check_finite=False)
+        linv = solve_triangular(L, np.eye(len(self.y)), lower=True, check_finite=False)
+        self._kinv = linv.T @ linv
+
+    # -- prediction --------------------------------------------------------------
+    @property
+    def hyperparameters(self) -> dict[str, float]:
+        """sigma_f^2, length scale and noise variance of the current fit."""
+        p = self.kernel.get_params()
+        return {
+            "signal_variance": float(p["k1__k1__constant_value"]),
+            "length_scale": float(p["k1__k2__length_scale"]),
+            "noise_variance": float(p["k2__noise_level"]),
+        }
+
+    def predict(self, P: np.ndarray, return_std: bool = False):
+        """Posterior mean (and standard deviation) at points P, as scikit-learn defines them."""
+        P = np.asarray(P, dtype=float).reshape(-1, 2)
+        if len(self.y) == 0:
+            mean = np.zeros(len(P))
+            return (mean, np.sqrt(self.kernel.diag(P))) if return_std else mean
+        k_star = self.kernel(P, self.X)
+        mean = k_star @ self._alpha
+        if not return_std:
+            return mean
+        var = self.kernel.diag(P) - np.einsum("ij,ij->i", k_star @ self._kinv, k_star)
+        return mean, np.sqrt(np.maximum(var, 0.0))

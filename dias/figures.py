@@ -1,0 +1,75 @@
+"""Figures of a run, in the style of the paper's Fig. 3."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from agent.grid import Grid
+from agent.voronoi import cell_labels
+from fieldsim.scenario import Scenario
+
+COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _voronoi_edges(ax, grid: Grid, positions: dict[int, np.ndarray]) -> None:
+    fine = Grid(grid.bounds, 300)
+    labels = fine.as_image(cell_labels(fine, positions)).astype(float)
+    levels = np.arange(len(positions) + 1) - 0.5 + min(positions)
+    ax.contour(fine.xs, fine.ys, labels, levels=levels, colors="k", linestyles="--", linewidths=0.8)
+
+
+def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, path: Path) -> None:
+    """True field with trajectories, cells and sources; the swarm's GP mean beside it."""
+    truth = grid.as_image(scenario.field()(grid.points))
+    est = grid.as_image(mean)
+    vmax = max(float(truth.max()), float(est.max()))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5), constrained_layout=True)
+    extent = (*scenario.map[0], *scenario.map[1])
+    for ax, img, title in (
+        (axes[0], truth, "true field, trajectories and Voronoi cells"),
+        (axes[1], est, "swarm GP mean (each robot's mean in its cell)"),
+    ):
+        im = ax.imshow(img, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=vmax)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_aspect("equal")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="concentration")
+    ax = axes[0]
+    final = {r: np.asarray(tr[-1]) for r, tr in enumerate(result["trajectories"])}
+    _voronoi_edges(ax, grid, final)
+    for r, tr in enumerate(result["trajectories"]):
+        tr = np.asarray(tr)
+        c = COLOURS[r % len(COLOURS)]
+        ax.plot(tr[:, 0], tr[:, 1], "-", color=c, lw=1.2, label=f"robot {r}")
+        ax.plot(*tr[0], "s", color=c, ms=6, mec="w")
+        ax.plot(*tr[-1], "o", color=c, ms=6, mec="w")
+    for axis in axes:
+        for s in result["sources"]:
+            found = s["found_at"] is not None
+            axis.plot(*s["position"], "*", ms=13, mec="k", color="gold" if found else "none")
+            if found:
+                axis.annotate(
+                    f"t={s['found_at']}",
+                    s["position"],
+                    xytext=(5, 5),
+                    textcoords="offset points",
+                    color="w",
+                    fontsize=8,
+                )
+        axis.set_xlim(scenario.map[0])
+        axis.set_ylim(scenario.map[1])
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.7)
+    status = "all found" if result["all_found"] else "NOT all found"
+    fig.suptitle(
+        f"{result.get('policy', 'dias')} on {scenario.name}: {status} in {result['iterations']} "
+        f"iterations (found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})"
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

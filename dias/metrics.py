@@ -1,0 +1,120 @@
+"""Scoring a run from the messages its robots published.
+
+:class:`RunLog` is an observer: it sees every ``estimate`` and ``sources``
+message, whether from the memory bus or (later) from a recording, and
+computes the paper's metrics from them alone.  Ground truth enters only at
+scoring time, through the scenario.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+
+from agent.grid import Grid
+from fieldsim.scenario import Scenario
+from swarm.messages import Message, unpack_array, unpack_mask
+
+
+def wrmse(mean: np.ndarray, truth: np.ndarray) -> float:
+    """Weighted RMSE: errors weighted by the normalised true field (the paper's metric)."""
+    lo, hi = float(truth.min()), float(truth.max())
+    weight = (truth - lo) / (hi - lo) if hi > lo else np.ones_like(truth)
+    return float(np.sqrt(np.mean((mean - truth) ** 2 * weight)))
+
+
+@dataclass
+class _Estimate:
+    position: tuple[float, float]
+    mode: str
+    target: tuple[float, float] | None
+    cell: np.ndarray
+    mean: bytes
+    decision_ms: float
+
+
+class RunLog:
+    """Collects the per-iteration estimates and declarations of a swarm."""
+
+    def __init__(self, n_robots: int, grid: Grid) -> None:
+        self.n_robots = n_robots
+        self.grid = grid
+        self.estimates: dict[int, dict[int, _Estimate]] = defaultdict(dict)  # t -> robot -> est
+        self.declared: dict[int, tuple[int, int, tuple[float, float]]] = {}  # id -> (t, robot, pos)
+
+    def __call__(self, msg: Message) -> None:
+        if msg.kind == "estimate":
+            b = msg.body
+            self.estimates[msg.t][msg.sender] = _Estimate(
+                tuple(b["position"]),
+                b["mode"],
+                b["target"] and tuple(b["target"]),
+                unpack_mask(b["cell"], self.grid.n),
+                b["mean"],
+                float(b["decision_ms"]),
+            )
+        elif msg.kind == "sources":
+            for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
+                prev = self.declared.get(int(i))
+                if prev is None or (msg.t, msg.sender) < prev[:2]:
+                    self.declared[int(i)] = (msg.t, msg.sender, tuple(p))
+
+    @property
+    def iterations_run(self) -> int:
+        return 1 + max(self.estimates) if self.estimates else 0
+
+    def stitched_mean(self, t: int) -> np.ndarray:
+        """The swarm estimate at t: each robot's GP mean inside its own cell."""
+        mean = np.zeros(self.grid.n)
+        for robot in sorted(self.estimates[t]):
+            est = self.estimates[t][robot]
+            mean[est.cell] = unpack_array(est.mean, int(est.cell.sum()))
+        return mean
+
+    def result(self, scenario: Scenario, max_iters: int) -> dict:
+        """The scored run: iterations, success, WRMSE curve, paths and timings."""
+        truth = scenario.field()(self.grid.points)
+        T = self.iterations_run
+        robots = range(self.n_robots)
+        trajectories = [[list(scenario.robot_starts[r])] for r in robots]
+        modes: list[list[str]] = [[] for _ in robots]
+        targets: list[list] = [[] for _ in robots]
+        decision_ms: list[list[float]] = [[] for _ in robots]
+        for t in range(T):
+            for r, est in sorted(self.estimates[t].items()):
+                trajectories[r].append(list(est.position))
+                modes[r].append(est.mode)
+                targets[r].append(None if est.target is None else list(est.target))
+                decision_ms[r].append(est.decision_ms)
+        n_sources = len(scenario.sources)
+        found_t = [self.declared[i][0] for i in range(n_sources) if i in self.declared]
+        all_found = len(found_t) == n_sources
+        iterations = max(found_t) + 1 if all_found else max_iters
+        paths = [
+            float(np.sum(np.linalg.norm(np.diff(np.array(tr), axis=0), axis=1)))
+            for tr in trajectories
+        ]
+        flat_ms = [x for row in decision_ms for x in row]
+        return {
+            "iterations": int(iterations),
+            "all_found": bool(all_found),
+            "iterations_run": T,
+            "sources": [
+                {
+                    "id": i,
+                    "position": list(src.position),
+                    "found_at": self.declared[i][0] + 1 if i in self.declared else None,
+                    "found_by": self.declared[i][1] if i in self.declared else None,
+                }
+                for i, src in enumerate(scenario.sources)
+            ],
+            "wrmse": [wrmse(self.stitched_mean(t), truth) for t in range(T)],
+            "path_length": paths,
+            "trajectories": trajectories,
+            "modes": modes,
+            "targets": targets,
+            "decision_ms_median": float(np.median(flat_ms)) if flat_ms else 0.0,
+            "timing": {"decision_ms": decision_ms},
+        }

@@ -1,0 +1,272 @@
+"""Scenarios: map, noise, detection radius, sources and robot starts, plus their file format.
+
+File format (JSON), accepted everywhere a scenario is asked for::
+
+    {"map": [[0, 10], [0, 10]], "noise_std": 0.001, "found_radius": 0.4,
+     "sources": [{"position": [x, y], "variance": v, "weight": w}, ...],
+     "robot_starts": [[x, y], ...], "name": "optional"}
+
+Validation is strict (unknown keys, non-finite numbers, off-map points are
+errors) because a silently wrong scenario wastes a whole batch of runs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fieldsim.field import GaussianField, Source
+
+__all__ = ["Scenario", "ScenarioError"]
+
+_KEYS = ("map", "noise_std", "found_radius", "sources", "robot_starts", "name")
+_REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
+_SOURCE_KEYS = ("position", "variance", "weight")
+
+Point = tuple[float, float]
+Map = tuple[tuple[float, float], tuple[float, float]]
+
+
+class ScenarioError(ValueError):
+    """A scenario is missing, unreadable or invalid; the message is one line."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).split()))
+
+
+class _Invalid(Exception):
+    """Internal: a problem description without the 'where' prefix."""
+
+
+def _num(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _Invalid(f"{what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise _Invalid(f"{what} must be finite, got {v}")
+    return v
+
+
+def _pair(value: Any, what: str) -> tuple[float, float]:
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__"):
+        raise _Invalid(f"{what} must be a pair [a, b], got {value!r}")
+    if len(value) != 2:
+        raise _Invalid(f"{what} must be a pair [a, b], got {len(value)} values")
+    return _num(value[0], what), _num(value[1], what)
+
+
+def _seq(value: Any, what: str) -> list[Any]:
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (list, tuple)):
+        raise _Invalid(f"{what} must be a non-empty list")
+    if not value:
+        raise _Invalid(f"{what} must be a non-empty list")
+    return list(value)
+
+
+def _fmt_map(m: Map) -> str:
+    (x0, x1), (y0, y1) = m
+    return f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
+
+
+def _on_map(p: Point, m: Map) -> bool:
+    (x0, x1), (y0, y1) = m
+    return x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+
+
+def _normalise(
+    map_: Any, noise_std: Any, found_radius: Any, sources: Any, robot_starts: Any, name: Any
+) -> dict[str, Any]:
+    """Check every field and return them as plain floats/tuples (raises _Invalid)."""
+    if not isinstance(name, str) or not name:
+        raise _Invalid(f"'name' must be a non-empty string, got {name!r}")
+    if isinstance(map_, (str, bytes, Mapping)) or not isinstance(map_, (list, tuple)):
+        raise _Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
+    if len(map_) != 2:
+        raise _Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
+    m = (_pair(map_[0], "'map' x range"), _pair(map_[1], "'map' y range"))
+    for axis, (lo, hi) in zip("xy", m, strict=True):
+        if not lo < hi:
+            raise _Invalid(f"'map' {axis} range must have min < max, got [{lo:g}, {hi:g}]")
+    noise = _num(noise_std, "'noise_std'")
+    if noise < 0:
+        raise _Invalid(f"'noise_std' must be >= 0, got {noise:g}")
+    radius = _num(found_radius, "'found_radius'")
+    if radius <= 0:
+        raise _Invalid(f"'found_radius' must be > 0, got {radius:g}")
+
+    srcs: list[Source] = []
+    for k, s in enumerate(_seq(sources, "'sources'")):
+        if isinstance(s, Source):
+            pos, var, w = s.position, s.variance, s.weight
+        elif isinstance(s, Mapping):
+            missing = [key for key in _SOURCE_KEYS if key not in s]
+            if missing:
+                raise _Invalid(f"source {k} is missing {', '.join(map(repr, missing))}")
+            unknown = sorted(str(key) for key in s if key not in _SOURCE_KEYS)
+            if unknown:
+                raise _Invalid(
+                    f"source {k} has unknown key(s) {', '.join(map(repr, unknown))}; "
+                    f"expected {', '.join(map(repr, _SOURCE_KEYS))}"
+                )
+            pos, var, w = s["position"], s["variance"], s["weight"]
+        else:
+            raise _Invalid(f"source {k} must be an object with position, variance, weight")
+        p = _pair(pos, f"source {k} position")
+        v = _num(var, f"source {k} variance")
+        if v <= 0:
+            raise _Invalid(f"source {k} variance must be > 0, got {v:g}")
+        wt = _num(w, f"source {k} weight")
+        if wt <= 0:
+            raise _Invalid(f"source {k} weight must be > 0, got {wt:g}")
+        if not _on_map(p, m):
+            raise _Invalid(f"source {k} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
+        srcs.append(Source(p, v, wt))
+
+    starts: list[Point] = []
+    for i, st in enumerate(_seq(robot_starts, "'robot_starts'")):
+        p = _pair(st, f"robot start {i}")
+        if not _on_map(p, m):
+            raise _Invalid(f"robot start {i} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
+        starts.append(p)
+
+    return {
+        "map": m,
+        "noise_std": noise,
+        "found_radius": radius,
+        "sources": tuple(srcs),
+        "robot_starts": tuple(starts),
+        "name": name,
+    }
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines one trial's ground truth; validated on construction."""
+
+    map: Map
+    noise_std: float
+    found_radius: float
+    sources: tuple[Source, ...]
+    robot_starts: tuple[Point, ...]
+    name: str = "scenario"
+
+    def __post_init__(self) -> None:
+        try:
+            fields = _normalise(
+                self.map,
+                self.noise_std,
+                self.found_radius,
+                self.sources,
+                self.robot_starts,
+                self.name,
+            )
+        except _Invalid as e:
+            raise ScenarioError(f"scenario {self.name!r}: {e}") from None
+        for key, value in fields.items():
+            object.__setattr__(self, key, value)
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robot starts, i.e. the team size this scenario runs with."""
+        return len(self.robot_starts)
+
+    @property
+    def n_sources(self) -> int:
+        """Number of sources to find."""
+        return len(self.sources)
+
+    def field(self) -> GaussianField:
+        """The noise-free chemical field of this scenario."""
+        return GaussianField(self.sources)
+
+    def with_robots(self, n: int) -> Scenario:
+        """Same scenario with only the first ``n`` robot starts (never invents starts)."""
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+            raise ScenarioError(f"number of robots must be an integer >= 1, got {n!r}")
+        n = int(n)
+        if n > self.n_robots:
+            raise ScenarioError(
+                f"scenario {self.name} has only {self.n_robots} robot starts; asked for {n} robots"
+            )
+        return Scenario(
+            self.map,
+            self.noise_std,
+            self.found_radius,
+            self.sources,
+            self.robot_starts[:n],
+            self.name,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON file format (plain lists/floats), ready for ``json.dump``."""
+        return {
+            "name": self.name,
+            "map": [list(self.map[0]), list(self.map[1])],
+            "noise_std": self.noise_std,
+            "found_radius": self.found_radius,
+            "sources": [
+                {"position": list(s.position), "variance": s.variance, "weight": s.weight}
+                for s in self.sources
+            ],
+            "robot_starts": [list(p) for p in self.robot_starts],
+        }
+
+    @classmethod
+    def from_dict(
+        cls, d: Any, origin: str = "scenario", *, default_name: str = "scenario"
+    ) -> Scenario:
+        """Build from the file format, raising ScenarioError prefixed with ``origin``."""
+        try:
+            if not isinstance(d, Mapping):
+                raise _Invalid(f"must be a JSON object, got {type(d).__name__}")
+            unknown = sorted(str(k) for k in d if k not in _KEYS)
+            if unknown:
+                raise _Invalid(
+                    f"unknown key(s) {', '.join(map(repr, unknown))}; "
+                    f"expected {', '.join(map(repr, _KEYS))}"
+                )
+            missing = [k for k in _REQUIRED if k not in d]
+            if missing:
+                raise _Invalid(f"missing key(s) {', '.join(map(repr, missing))}")
+            fields = _normalise(
+                d["map"],
+                d["noise_std"],
+                d["found_radius"],
+                d["sources"],
+                d["robot_starts"],
+                d.get("name", default_name),
+            )
+        except _Invalid as e:
+            raise ScenarioError(f"{origin}: {e}") from None
+        return cls(**fields)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Scenario:
+        """Read a scenario file; a file without "name" is named after its stem."""
+        p = Path(path)
+        origin = f"scenario file {p}"
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ScenarioError(f"{origin}: not found") from None
+        except (OSError, UnicodeDecodeError) as e:
+            reason = getattr(e, "strerror", None) or str(e)
+            raise ScenarioError(f"{origin}: cannot read ({reason})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ScenarioError(
+                f"{origin}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
+            ) from None
+        return cls.from_dict(data, origin, default_name=p.stem or "scenario")
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the scenario as JSON in the file format ``load`` reads."""
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        Path(path).write_text(text + "\n", encoding="utf-8")

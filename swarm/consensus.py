@@ -1,0 +1,107 @@
+"""Multi-round average consensus (Metropolis gossip) over any Transport.
+
+Each round r = 1..rounds every robot broadcasts its *current* value (the result of round
+r-1, not its original value: re-sending the initial value every round collapses t_c rounds
+into a single hop) and its degree, then updates
+
+    x_i <- x_i + sum_{j heard} w_ij (x_j - x_i),   w_ij = 1 / (1 + max(d_i, d_j)),
+
+summing in ascending sender id so the result is bit-for-bit reproducible.
+
+Properties:
+* With symmetric neighbour sets and no loss, W is symmetric and doubly stochastic: the sum of
+  the values is preserved each round and, on a connected graph, x converges to the exact
+  average of the initial values.
+* A message lost in one direction drops that edge's term for the receiver only (it keeps its
+  own value on that edge, i.e. acts as if x_j = x_i), so exact sum preservation breaks for
+  that round; the values still stay in the convex hull of the previous round.
+* If every message of a round is lost, the value is left unchanged by that round.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm.messages import CONSENSUS, InvalidMessage, Message, pack_array, unpack_array
+from swarm.transport import Transport
+
+
+def metropolis_weights(degree_i: int, neighbour_degrees: Mapping[int, int]) -> dict[int, float]:
+    """Metropolis-Hastings weights w_ij = 1 / (1 + max(d_i, d_j)) for each neighbour j.
+
+    They need only local information (our degree and each neighbour's announced degree), are
+    symmetric (w_ij = w_ji) and leave the self weight 1 - sum_j w_ij >= 1/(1+d_i) > 0, which
+    makes the iteration converge to the average on any connected undirected graph.
+    """
+    return {j: 1.0 / (1 + max(degree_i, d_j)) for j, d_j in sorted(neighbour_degrees.items())}
+
+
+@dataclass
+class ConsensusLog:
+    """What happened in each round: which neighbours contributed (index 0 is round 1)."""
+
+    t: int
+    neighbours: tuple[int, ...]
+    heard: list[tuple[int, ...]] = field(default_factory=list)
+    invalid: list[tuple[int, ...]] = field(default_factory=list)  # received, payload rejected
+
+    @property
+    def missing(self) -> list[tuple[int, ...]]:
+        """Per round, the neighbours whose term was omitted (lost, late, dead or invalid)."""
+        return [tuple(j for j in self.neighbours if j not in h) for h in self.heard]
+
+    @property
+    def n_missing(self) -> int:
+        return sum(len(m) for m in self.missing)
+
+
+async def average_consensus(
+    transport: Transport,
+    t: int,
+    value: np.ndarray,
+    neighbours: Collection[int],
+    rounds: int,
+    timeout: float,
+    *,
+    round_offset: int = 0,
+) -> tuple[np.ndarray, ConsensusLog]:
+    """Run ``rounds`` gossip rounds of iteration ``t``; return the new value and a log.
+
+    ``value`` may have any shape (exchanged flattened). A neighbour silent at the deadline of a
+    round is omitted for that round; a payload of another length counts as invalid and absent.
+    Messages use r = round_offset + 1 .. round_offset + rounds, so several consensus phases
+    can share one iteration t without their (kind, t, r) keys colliding.
+    """
+    me = transport.robot_id
+    nbrs = tuple(sorted(set(neighbours) - {me}))
+    degree = len(nbrs)
+    x = np.array(value, dtype=np.float64)  # copy: the caller's array is never modified
+    shape, size = x.shape, x.size
+    x = x.ravel()
+    log = ConsensusLog(t=t, neighbours=nbrs)
+    for k in range(1, rounds + 1):
+        r = round_offset + k
+        body = {"values": pack_array(x), "degree": degree}
+        await transport.publish(Message(CONSENSUS, sender=me, t=t, r=r, body=body))
+        got = await transport.collect(CONSENSUS, t, r, nbrs, timeout)
+        step = np.zeros_like(x)
+        heard: list[int] = []
+        invalid: list[int] = []
+        for j in sorted(got):  # fixed summation order: deterministic floating point
+            msg = got[j]
+            try:
+                x_j = unpack_array(msg.body["values"], n=size)
+            except InvalidMessage:
+                invalid.append(j)
+                transport.stats.invalid += 1
+                continue
+            w = 1.0 / (1 + max(degree, msg.body["degree"]))
+            step += w * (x_j - x)
+            heard.append(j)
+        x = x + step
+        log.heard.append(tuple(heard))
+        log.invalid.append(tuple(invalid))
+    return x.reshape(shape), log

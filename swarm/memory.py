@@ -1,0 +1,169 @@
+"""In-process medium: N robot brains on one asyncio loop.
+
+Delivery is synchronous inside ``publish`` (no queues, no tasks), so what a collect returns
+depends only on which publishes happened before its deadline, never on scheduling. Every
+message is encoded and decoded per receiver with swarm.codec, so the simulation exercises the
+same wire format, validation and receiver-side loss rule as the network transport.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable, Iterable
+
+from swarm.codec import decode, encode, pack_validated
+from swarm.inbox import Inbox
+from swarm.loss import LossModel
+from swarm.messages import (
+    FIELD,
+    REPLY_OF,
+    REQUEST_KINDS,
+    Bounds,
+    InvalidMessage,
+    Message,
+    validate,
+)
+from swarm.transport import TransportStats
+
+Observer = Callable[[Message], None]
+FieldHandler = Callable[[Message], Message | None]
+
+
+class MemoryBus:
+    """Shared medium for robots ``0..n_robots-1``; endpoints exist from construction, so no
+    message is missed by a brain that starts late.
+
+    ``field_handler`` answers measure/detect/status requests (None: no field server).
+    ``bounds`` is passed to every receiver's validation (off-map positions are invalid).
+    """
+
+    def __init__(
+        self,
+        n_robots: int,
+        field_handler: FieldHandler | None = None,
+        loss: LossModel = LossModel(),  # noqa: B008 (frozen, immutable default)
+        observers: Iterable[Observer] = (),
+        *,
+        bounds: Bounds | None = None,
+        window: int = 2,
+    ) -> None:
+        if n_robots < 1:
+            raise ValueError("n_robots must be >= 1")
+        self.n_robots = n_robots
+        self.field_handler = field_handler
+        self.loss = loss
+        self.bounds = bounds
+        self._observers: list[Observer] = list(observers)
+        self._dead: set[int] = set()
+        self._endpoints = [MemoryTransport(self, i, window) for i in range(n_robots)]
+
+    def endpoint(self, robot_id: int) -> MemoryTransport:
+        """The (unique) transport of ``robot_id``."""
+        return self._endpoints[robot_id]
+
+    def observe(self, callback: Observer) -> None:
+        """Call ``callback`` with every published message, as normalised by validation and
+        before loss (a recorder sees what was sent, not what arrived). Requests to the field
+        server are not publishes and are not observed."""
+        self._observers.append(callback)
+
+    def kill(self, robot_id: int) -> None:
+        """Mark a robot dead: its publishes are ignored and nobody waits for it any more."""
+        self._dead.add(robot_id)
+        for ep in self._endpoints:
+            ep.inbox.wake()
+
+    def alive(self) -> frozenset[int]:
+        return frozenset(range(self.n_robots)) - self._dead
+
+    def is_alive(self, robot_id: int) -> bool:
+        return robot_id not in self._dead
+
+    def _deliver(self, msg: Message, data: bytes) -> None:
+        if msg.to is None:
+            receivers: Iterable[int] = range(self.n_robots)
+        elif 0 <= msg.to < self.n_robots:
+            receivers = (msg.to,)
+        else:
+            receivers = ()
+        for dst in receivers:
+            if dst == msg.sender or dst in self._dead:
+                continue
+            self._endpoints[dst]._receive(data)
+
+
+class MemoryTransport:
+    """One robot's endpoint on a :class:`MemoryBus`; implements swarm.transport.Transport."""
+
+    def __init__(self, bus: MemoryBus, robot_id: int, window: int = 2) -> None:
+        self.bus = bus
+        self.robot_id = robot_id
+        self.stats = TransportStats()
+        self.inbox = Inbox(owner=robot_id, stats=self.stats, window=window)
+
+    def _decode(self, data: bytes) -> Message | None:
+        try:
+            return decode(data, bounds=self.bus.bounds, n_robots=self.bus.n_robots)
+        except InvalidMessage:
+            self.stats.invalid += 1
+            return None
+
+    def _receive(self, data: bytes) -> None:
+        # Same order as over the network: decode, then the receiver-side loss decision.
+        msg = self._decode(data)
+        if msg is None:
+            return
+        if self.bus.loss.keep(msg.sender, self.robot_id, msg.kind, msg.t, msg.r):
+            self.inbox.put(msg)
+        else:
+            self.inbox.mark_lost(msg.kind, msg.t, msg.r, msg.sender)
+
+    async def publish(self, msg: Message) -> None:
+        """Deliver ``msg`` now; an invalid outgoing message raises InvalidMessage (sender bug)."""
+        if msg.sender != self.robot_id:
+            raise ValueError(f"robot {self.robot_id} cannot publish as {msg.sender}")
+        if msg.kind in REQUEST_KINDS:
+            raise ValueError("requests go through request(), not publish()")
+        if not self.bus.is_alive(self.robot_id):
+            return
+        m = validate(msg, n_robots=self.bus.n_robots)
+        data = pack_validated(m)
+        self.stats.published += 1
+        for observer in self.bus._observers:
+            observer(m)
+        self.bus._deliver(m, data)
+
+    async def collect(
+        self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float
+    ) -> dict[int, Message]:
+        return await self.inbox.gather(kind, t, r, peers, timeout, alive=self.bus.alive)
+
+    async def request(self, msg: Message, timeout: float) -> Message | None:
+        """Ask the field server synchronously (after one yield); None if there is none, the
+        request is lost (only if its kind is made lossy) or the reply fails validation."""
+        if msg.sender != self.robot_id:
+            raise ValueError(f"robot {self.robot_id} cannot request as {msg.sender}")
+        if msg.kind not in REQUEST_KINDS:
+            raise ValueError(f"{msg.kind!r} is not a request kind")
+        data = encode(msg, n_robots=self.bus.n_robots)
+        await asyncio.sleep(0)
+        handler = self.bus.field_handler
+        reply = None
+        if handler is not None and self.bus.is_alive(self.robot_id):
+            if not self.bus.loss.keep(msg.sender, FIELD, msg.kind, msg.t, msg.r):
+                self.stats.lost += 1
+            elif (req := self._decode(data)) is not None:  # server-side validation
+                reply = handler(req)
+        if reply is None:
+            self.stats.timeouts += 1
+            return None
+        got = self._decode(encode(reply, n_robots=self.bus.n_robots))
+        if got is None:
+            return None
+        if got.kind != REPLY_OF[msg.kind] or got.to not in (None, self.robot_id):
+            self.stats.invalid += 1
+            return None
+        return got
+
+    def alive(self) -> frozenset[int]:
+        return self.bus.alive()
