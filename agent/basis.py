@@ -42,12 +42,21 @@ class CosineBasis:
         return np.sqrt(self.lengths[0] * self.lengths[1]) * np.array([1.0, 2**-0.5, 0.5])[nonzero]
 
     def weights(self, kind: str = "paper") -> np.ndarray:
-        """Metric weights lambda_k: the paper's Sobolev weights or the authors' exponential."""
+        """Metric weights lambda_k for coefficients taken in this basis.
+
+        ``paper``: the Sobolev weights (1 + |k|^2)^(-3/2) of the paper.
+        ``authors``: the authors' exp(-0.8 |k|), which they applied to the
+        *unnormalised* cosines.  Since an unnormalised coefficient is
+        ``h_k`` times a normalised one, their metric equals this basis's
+        metric with weights exp(-0.8 |k|) * (h_k / h_0)^2, which is what is
+        returned, so their controller is reproduced exactly on a basis that
+        is orthonormal.
+        """
         norm = np.linalg.norm(self.k, axis=1)
         if kind == "paper":
             return (1.0 + norm**2) ** -1.5
         if kind == "authors":
-            return np.exp(-0.8 * norm)
+            return np.exp(-0.8 * norm) * (self.h / self.h[0]) ** 2
         raise ValueError(f"unknown lambda_k kind {kind!r} (use 'paper' or 'authors')")
 
     def values(self, x: np.ndarray) -> np.ndarray:

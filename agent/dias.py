@@ -82,7 +82,7 @@ class DiasPolicy:
 
     def attach(self, brain: Brain) -> None:
         s = brain.settings
-        self.basis = CosineBasis(s.modes, (1.0, 1.0), s.normalise_basis)
+        self.basis = CosineBasis(s.modes, (1.0, 1.0))
         self.grid_basis = _grid_basis(brain.grid, self.basis)
         self.uniform = self.grid_basis.mean(axis=0)
         self.ergodic = ErgodicController(
@@ -137,5 +137,5 @@ class DiasPolicy:
         step = float(np.hypot(*(brain.position - brain.positions[brain.id])))
         self.short_steps = self.short_steps + 1 if step < s.stuck_step else 0
         if self.short_steps >= s.stuck_count and hasattr(self.seeker, "mark_stuck"):
-            self.seeker.mark_stuck(decision.target)
+            self.seeker.mark_stuck(brain.position)
             self.short_steps = 0

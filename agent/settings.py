@@ -49,7 +49,6 @@ class Settings:
     alpha: float = 2.0
     eid_spread: str = "std"
     modes: int = 10
-    normalise_basis: bool = True
     weights: str = "paper"
     ergodic_horizon: int = 15
     ergodic_r: float = 0.01

@@ -47,8 +47,8 @@ async def run_swarm(
     max_iters: int = DEFAULT_MAX_ITERS,
     loss: LossModel | None = None,
     on_iteration: Callable[[int], None] | None = None,
-) -> dict:
-    """Run one trial in process and return its scored result (see dias.metrics)."""
+) -> tuple[dict, RunLog]:
+    """Run one trial in process; return its scored result (see dias.metrics) and the log."""
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
     factory = (lambda: make_policy(policy)) if isinstance(policy, str) else policy
@@ -56,7 +56,8 @@ async def run_swarm(
     grid = Grid(scenario.map, settings.grid_size)
     log = RunLog(n, grid)
     service = FieldService(scenario, seed)
-    bus = MemoryBus(n, field_handler=service.handle, loss=loss or LossModel())
+    bus_loss = loss or LossModel()
+    bus = MemoryBus(n, field_handler=service.handle, loss=bus_loss, bounds=scenario.map)
     bus.observe(log)
     if on_iteration is not None:
 
@@ -71,12 +72,27 @@ async def run_swarm(
     ]
     started = time.perf_counter()
     await asyncio.gather(*(b.run(max_iters) for b in brains))
-    result = log.result(scenario, max_iters)
+    result = {
+        "schema": "dias.result/1",
+        "policy": policy if isinstance(policy, str) else getattr(brains[0].policy, "name", "?"),
+        "scenario": {"name": scenario.name, **scenario.to_dict()},
+        "seed": seed,
+        "max_iters": max_iters,
+        "found_rule": settings.found_rule,
+        "loss": {"p": bus_loss.p, "seed": bus_loss.seed, "kinds": sorted(bus_loss.kinds)},
+        "settings": settings.to_dict(),
+        **log.result(scenario, max_iters),
+    }
     result["timing"]["wall_s"] = time.perf_counter() - started
-    return result
+    return result, log
 
 
 def simulate(scenario: Scenario, **kwargs) -> dict:
-    """Synchronous wrapper of :func:`run_swarm` with BLAS pinned to one thread."""
+    """Synchronous :func:`run_swarm`, BLAS pinned to one thread; returns the result only."""
+    return simulate_with_log(scenario, **kwargs)[0]
+
+
+def simulate_with_log(scenario: Scenario, **kwargs) -> tuple[dict, RunLog]:
+    """Synchronous :func:`run_swarm` with BLAS pinned to one thread."""
     with threadpool_limits(limits=1):
         return asyncio.run(run_swarm(scenario, **kwargs))

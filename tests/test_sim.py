@@ -1,0 +1,74 @@
+"""End to end: a short in-process trial, and a run as a pure function of its inputs."""
+
+from __future__ import annotations
+
+import asyncio
+import random
+
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_limits
+
+from dias.sim import run_swarm, simulate
+from fieldsim import paper_trial
+from swarm.loss import LossModel
+from swarm.memory import MemoryTransport
+
+SCHEDULE_FREE = ("timing", "decision_ms_median")
+
+
+def _comparable(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k not in SCHEDULE_FREE}
+
+
+def test_short_trial_end_to_end() -> None:
+    sc = paper_trial("paper3", 0)
+    r = simulate(sc, max_iters=20)
+    assert r["iterations_run"] == 20
+    assert r["all_found"] is False and r["iterations"] == 20
+    assert r["found_rule"] == "authors"
+    assert len(r["trajectories"]) == 3
+    for traj in r["trajectories"]:
+        pts = np.array(traj)
+        assert pts.shape == (21, 2)
+        assert np.all((pts >= 0) & (pts <= 10))
+        assert np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1)) < 1.5
+    assert [m[:5] for m in r["modes"][0][:5]] == ["warmu"] * 5
+    assert len(r["wrmse"]) == 20 and r["wrmse"][-1] < r["wrmse"][0]
+    assert 0 < r["decision_ms_median"] < 1000
+
+
+def test_full_trial_finds_all_sources() -> None:
+    r = simulate(paper_trial("paper3", 0), max_iters=150)
+    assert r["all_found"]
+    assert r["iterations"] == max(s["found_at"] for s in r["sources"])
+    assert r["iterations_run"] == r["iterations"]
+
+
+def test_same_inputs_same_bytes() -> None:
+    sc = paper_trial("paper5", 3)
+    a = simulate(sc, max_iters=15, seed=4)
+    b = simulate(sc, max_iters=15, seed=4)
+    assert _comparable(a) == _comparable(b)
+    c = simulate(sc, max_iters=15, seed=5)
+    assert c["wrmse"] != a["wrmse"]  # the seed reaches the measurement noise
+
+
+@pytest.mark.parametrize("shuffle_seed", [1, 2])
+def test_scheduling_and_arrival_order_do_not_matter(monkeypatch, shuffle_seed: int) -> None:
+    """Random extra yields before every publish reorder tasks and arrivals; bits stay."""
+    sc = paper_trial("paper3", 5)
+    loss = LossModel(p=0.2, seed=3)
+    reference = simulate(sc, max_iters=12, loss=loss)
+    rng = random.Random(shuffle_seed)
+    original = MemoryTransport.publish
+
+    async def jittery_publish(self, msg):
+        for _ in range(rng.randrange(4)):
+            await asyncio.sleep(0)
+        await original(self, msg)
+
+    monkeypatch.setattr(MemoryTransport, "publish", jittery_publish)
+    with threadpool_limits(limits=1):
+        shuffled, _ = asyncio.run(run_swarm(sc, max_iters=12, loss=loss))
+    assert _comparable(shuffled) == _comparable(reference)
