@@ -33,7 +33,7 @@ from agent.policy import Decision, Policy
 from agent.settings import Settings
 from agent.voronoi import cell_labels, neighbours
 from swarm.consensus import average_consensus
-from swarm.messages import Message, pack_array, pack_mask, unpack_array
+from swarm.messages import Message, pack_array, pack_mask
 from swarm.transport import Transport
 
 
@@ -249,7 +249,7 @@ class Brain:
 
     def move(self, decision: Decision) -> None:
         self.mode = decision.mode
-        self.state = self.dynamics.step(self.state, decision.u)
+        self.state = self.dynamics.confine(self.dynamics.step(self.state, decision.u))
 
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
@@ -295,4 +295,4 @@ class Brain:
         return bool(body["all_found"])
 
 
-__all__ = ["Brain", "FieldUnavailable", "SampleSet", "unpack_array"]
+__all__ = ["Brain", "FieldUnavailable", "SampleSet"]

@@ -78,6 +78,22 @@ class DoubleIntegrator:
         v_next = v + self.dt * u
         return np.concatenate((p_next, v_next))
 
+    @staticmethod
+    def confine(state: np.ndarray) -> np.ndarray:
+        """Keep the robot on the unit map: clip the position, stop outward motion.
+
+        The map's edge is a wall for a real robot.  The ergodic barrier is soft,
+        so without this a fast robot can end a step a few millimetres outside,
+        where the field (which only answers for points on the map) cannot
+        sample it.
+        """
+        s = np.array(state, dtype=float).reshape(4)
+        for axis in (0, 1):
+            if s[axis] < 0.0 or s[axis] > 1.0:
+                s[axis] = min(max(s[axis], 0.0), 1.0)
+                s[2 + axis] = 0.0
+        return s
+
     def rollout(self, state: np.ndarray, controls: np.ndarray) -> np.ndarray:
         """States after each control, shape ``(H, 4)``; the initial state is excluded."""
         controls = np.asarray(controls, dtype=float).reshape(-1, 2)

@@ -11,7 +11,6 @@ figures are not disturbed by a second worker; BLAS is pinned to one thread.
 from __future__ import annotations
 
 import argparse
-
 import time
 
 import numpy as np
@@ -37,15 +36,18 @@ def compare_with_refitting(result: dict, scenario, repeats: int = 3) -> None:
             gp.fit(X, y)
             gp.predict(grid.points, return_std=True)
             ours.append(time.perf_counter() - t0)
-            ref = GaussianProcessRegressor(make_kernel(gp.settings), n_restarts_optimizer=10,
-                                           random_state=0)
+            ref = GaussianProcessRegressor(
+                make_kernel(gp.settings), n_restarts_optimizer=10, random_state=0
+            )
             t0 = time.perf_counter()
             ref.fit(X, y)
             ref.predict(grid.points, return_std=True)
             theirs.append(time.perf_counter() - t0)
     a, b = 1e3 * np.median(ours), 1e3 * np.median(theirs)
-    print(f"one GP update on {len(X)} samples: warm-started fit + grid predict {a:.1f} ms; "
-          f"scikit-learn with 10 restarts + grid predict {b:.1f} ms (x{b / a:.0f})")
+    print(
+        f"one GP update on {len(X)} samples: warm-started fit + grid predict {a:.1f} ms; "
+        f"scikit-learn with 10 restarts + grid predict {b:.1f} ms (x{b / a:.0f})"
+    )
 
 
 def main() -> None:
@@ -60,14 +62,19 @@ def main() -> None:
         ms = np.concatenate([np.asarray(x) for x in r["timing"]["decision_ms"]])
         everything.append(ms)
         per_trial.append(float(np.median(ms)))
-        print(f"{a.set} trial {t}: {r['iterations']} iterations, {ms.size} robot-iterations, "
-              f"decision ms median {np.median(ms):.2f}  p90 {np.percentile(ms, 90):.2f}  "
-              f"max {ms.max():.2f}; wall {r['timing']['wall_s']:.1f} s")
+        print(
+            f"{a.set} trial {t}: {r['iterations']} iterations, {ms.size} robot-iterations, "
+            f"decision ms median {np.median(ms):.2f}  p90 {np.percentile(ms, 90):.2f}  "
+            f"max {ms.max():.2f}; wall {r['timing']['wall_s']:.1f} s"
+        )
         last = (r, paper_trial(a.set, t))
     compare_with_refitting(*last)
     allms = np.concatenate(everything)
-    print(f"overall median {np.median(allms):.2f} ms per robot-iteration "
-          f"(median of trial medians {np.median(per_trial):.2f} ms; p90 {np.percentile(allms, 90):.2f})")
+    print(
+        f"overall median {np.median(allms):.2f} ms per robot-iteration "
+        f"(median of trial medians {np.median(per_trial):.2f} ms; "
+        f"p90 {np.percentile(allms, 90):.2f})"
+    )
 
 
 if __name__ == "__main__":

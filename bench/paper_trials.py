@@ -32,8 +32,9 @@ def _trial_range(text: str, set_name: str) -> list[int]:
 def _run(args: tuple[str, int, int, list[str], int]) -> tuple[int, dict]:
     set_name, trial, seed, params, max_iters = args
     settings = Settings().with_overrides(params)
-    return trial, simulate(paper_trial(set_name, trial), settings=settings, seed=seed,
-                           max_iters=max_iters)
+    return trial, simulate(
+        paper_trial(set_name, trial), settings=settings, seed=seed, max_iters=max_iters
+    )
 
 
 def main() -> None:
@@ -43,7 +44,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--max-iters", type=int, default=1000)
-    ap.add_argument("-p", "--param", action="append", default=[], help="setting override name=value")
+    ap.add_argument(
+        "-p", "--param", action="append", default=[], help="setting override name=value"
+    )
     a = ap.parse_args()
     trials = _trial_range(a.trials, a.set)
     started = time.perf_counter()
@@ -54,15 +57,19 @@ def main() -> None:
     print("trial  iterations  all_found  median decision ms")
     for t in trials:
         r = results[t]
-        print(f"{t:5d}  {r['iterations']:10d}  {r['all_found']!s:>9}  {r['decision_ms_median']:18.2f}")
+        print(
+            f"{t:5d}  {r['iterations']:10d}  {r['all_found']!s:>9}  {r['decision_ms_median']:18.2f}"
+        )
     its = [results[t]["iterations"] for t in trials]
     sd = statistics.stdev(its) if len(its) > 1 else 0.0
     ref = authors_results()["results"][AUTHORS_KEY[a.set]]["DIAS"]
-    print(f"mean {statistics.mean(its):.1f} +- {sd:.1f} over {len(its)} trials "
-          f"({sum(results[t]['all_found'] for t in trials)}/{len(its)} found all); "
-          f"authors: {ref['iterations_mean']} +- {ref['iterations_sd']} over {ref['trials']} trials; "
-          f"found rule {results[trials[0]]['found_rule']}; {time.perf_counter() - started:.0f} s",
-          file=sys.stdout)
+    print(
+        f"mean {statistics.mean(its):.1f} +- {sd:.1f} over {len(its)} trials "
+        f"({sum(results[t]['all_found'] for t in trials)}/{len(its)} found all); "
+        f"authors: {ref['iterations_mean']} +- {ref['iterations_sd']} over {ref['trials']} trials; "
+        f"found rule {results[trials[0]]['found_rule']}; {time.perf_counter() - started:.0f} s",
+        file=sys.stdout,
+    )
 
 
 if __name__ == "__main__":

@@ -7,8 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.patheffects as pe
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 
 from agent.grid import Grid
 from agent.voronoi import cell_labels
@@ -50,26 +52,52 @@ def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, p
         ax.plot(tr[:, 0], tr[:, 1], "-", color=c, lw=1.2, label=f"robot {r}")
         ax.plot(*tr[0], "s", color=c, ms=6, mec="w")
         ax.plot(*tr[-1], "o", color=c, ms=6, mec="w")
+    # white-on-black so the labels read on both the dark background and the bright peaks
+    outline = [pe.withStroke(linewidth=2, foreground="k")]
     for axis in axes:
         for s in result["sources"]:
             found = s["found_at"] is not None
-            axis.plot(*s["position"], "*", ms=13, mec="k", color="gold" if found else "none")
+            axis.plot(
+                *s["position"],
+                "*",
+                ms=14,
+                mew=1.2,
+                mec="k" if found else "r",
+                mfc="w" if found else "none",
+            )
             if found:
                 axis.annotate(
                     f"t={s['found_at']}",
                     s["position"],
-                    xytext=(5, 5),
+                    xytext=(6, -12),
                     textcoords="offset points",
                     color="w",
                     fontsize=8,
+                    path_effects=outline,
                 )
         axis.set_xlim(scenario.map[0])
         axis.set_ylim(scenario.map[1])
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.7)
-    status = "all found" if result["all_found"] else "NOT all found"
+    # the key sits under the maps so that it never hides a source or a path
+    grey = {"color": "0.5", "ls": "none", "ms": 7}
+    keys = [
+        *ax.get_legend_handles_labels()[0],
+        Line2D([], [], marker="s", mec="w", **grey, label="start"),
+        Line2D([], [], marker="o", mec="w", **grey, label="end"),
+        Line2D([], [], marker="*", ms=12, mfc="w", mec="k", ls="none", label="source found (t)"),
+        Line2D([], [], marker="*", ms=12, mfc="none", mec="r", ls="none", label="source missed"),
+        Line2D([], [], color="k", ls="--", lw=0.8, label="final Voronoi cells"),
+    ]
+    fig.legend(handles=keys, loc="outside lower center", ncol=len(keys), fontsize=8, frameon=False)
+    n_found = sum(s["found_at"] is not None for s in result["sources"])
+    n_all = len(result["sources"])
+    status = (
+        f"all {n_all} sources found in {result['iterations']} iterations"
+        if result["all_found"]
+        else f"{n_found} of {n_all} sources found in {result.get('iterations_run', '?')} iterations"
+    )
     fig.suptitle(
-        f"{result.get('policy', 'dias')} on {scenario.name}: {status} in {result['iterations']} "
-        f"iterations (found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})"
+        f"{result.get('policy', 'dias')} on {scenario.name}: {status} "
+        f"(found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})"
     )
     fig.savefig(path, dpi=110)
     plt.close(fig)

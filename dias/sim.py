@@ -71,7 +71,7 @@ async def run_swarm(
         for i in range(n)
     ]
     started = time.perf_counter()
-    await asyncio.gather(*(b.run(max_iters) for b in brains))
+    await _run_all(brains, max_iters)
     result = {
         "schema": "dias.result/1",
         "policy": policy if isinstance(policy, str) else getattr(brains[0].policy, "name", "?"),
@@ -85,6 +85,18 @@ async def run_swarm(
     }
     result["timing"]["wall_s"] = time.perf_counter() - started
     return result, log
+
+
+async def _run_all(brains: list[Brain], max_iters: int) -> None:
+    """Run every brain; on the first failure cancel the others and raise it alone."""
+    tasks = [asyncio.create_task(b.run(max_iters)) for b in brains]
+    done, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
+    for task in pending:
+        task.cancel()
+    await asyncio.gather(*pending, return_exceptions=True)
+    for task in tasks:
+        if task in done and task.exception() is not None:
+            raise task.exception()
 
 
 def simulate(scenario: Scenario, **kwargs) -> dict:

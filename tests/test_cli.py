@@ -1,0 +1,132 @@
+"""The dias-sim command line: one short real run, and every bad input is one clean line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agent.brain import FieldUnavailable
+from dias import cli
+from dias.cli import sim_main
+from fieldsim import paper_trial
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run every test from tmp_path so a default --out can never litter the repo."""
+    monkeypatch.chdir(tmp_path)
+
+
+def test_short_run_writes_result_and_figure(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    assert sim_main(["--max-iters", "8", "--quiet", "--out", str(out)]) == 0
+    stdout = capsys.readouterr().out.strip().splitlines()
+    assert len(stdout) == 1
+    assert stdout[0].startswith("dias on paper3/trial00 (3 robots, seed 0): ")
+    assert "result.json" in stdout[0] and "run.png" in stdout[0]
+
+    result = json.loads((out / "result.json").read_text(), parse_constant=pytest.fail)
+    assert isinstance(result["iterations"], int)
+    assert isinstance(result["all_found"], bool)
+    assert result["found_rule"] == "authors"
+    assert result["decision_ms_median"] > 0
+    assert [len(tr) for tr in result["trajectories"]] == [9, 9, 9]
+    assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_help_in_a_real_process() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "dias.cli", "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0
+    assert "--random-sources" in proc.stdout and "examples:" in proc.stdout
+    assert "gp." in proc.stdout
+
+
+def _scenario_file(tmp_path: Path, **change) -> Path:
+    data = paper_trial("paper3", 0).to_dict() | change
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+BAD = {
+    "missing file": (lambda d: ["--scenario", str(d / "nope.json")], "nope.json"),
+    "invalid JSON": (lambda d: ["--scenario", str(_write(d, "{"))], "invalid JSON"),
+    "start off the map": (
+        lambda d: ["--scenario", str(_scenario_file(d, robot_starts=[[1, 1], [12, 1]]))],
+        "off the map",
+    ),
+    "trial out of range": (lambda d: ["--trial", "99"], "trial 99"),
+    "unknown set": (lambda d: ["--set", "paper9"], "paper9"),
+    "zero robots": (lambda d: ["--robots", "0"], "--robots must be >= 1"),
+    "negative robots": (lambda d: ["--robots", "-2"], "--robots must be >= 1"),
+    "robots not a number": (lambda d: ["--robots", "abc"], "--robots"),
+    "more robots than starts": (lambda d: ["--robots", "9"], "robot starts"),
+    "negative seed": (lambda d: ["--seed", "-1"], "--seed"),
+    "max-iters < 1": (lambda d: ["--max-iters", "0"], "--max-iters"),
+    "zero random sources": (lambda d: ["--random-sources", "0"], "--random-sources"),
+    "trial with a file": (lambda d: ["--scenario", "x.json", "--trial", "1"], "--trial"),
+    "unknown param": (lambda d: ["-p", "nope=1"], "nope"),
+    "invalid param": (lambda d: ["--param", "gp.max_iter=lots"], "gp.max_iter"),
+    "param out of range": (lambda d: ["-p", "beta=-1"], "beta"),
+    "param without value": (lambda d: ["-p", "beta"], "name=value"),
+    "out is a file": (lambda d: ["--out", str(_write(d, "x"))], "--out"),
+}
+
+
+def _write(d: Path, text: str) -> Path:
+    path = d / "file.txt"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_bad_input_is_one_line_and_exit_2(case: str, tmp_path: Path, capsys) -> None:
+    make_argv, needle = BAD[case]
+    assert sim_main([*make_argv(tmp_path), "--quiet"]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("dias-sim: error: ")
+    assert needle in lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert captured.out == ""
+
+
+def test_missing_file_in_a_real_process(tmp_path: Path) -> None:
+    missing = tmp_path / "missing.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "dias.cli", "--scenario", str(missing)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"dias-sim: error: scenario file {missing}: not found"
+    ]
+    assert proc.stdout == ""
+
+
+@pytest.mark.parametrize(
+    ("error", "status", "message"),
+    [
+        (KeyboardInterrupt(), 130, "dias-sim: interrupted"),
+        (FieldUnavailable("robot 0: the field did not answer"), 1, "did not answer"),
+    ],
+)
+def test_runtime_failures(monkeypatch, capsys, tmp_path: Path, error, status, message) -> None:
+    def fail(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(cli, "simulate_with_log", fail)
+    assert sim_main(["--quiet", "--out", str(tmp_path / "o")]) == status
+    captured = capsys.readouterr()
+    assert len(captured.err.strip().splitlines()) == 1
+    assert message in captured.err
+    assert "Traceback" not in captured.err
