@@ -69,6 +69,21 @@ def _seq(value: Any, what: str) -> list[Any]:
     return list(value)
 
 
+def _check_keys(
+    d: Mapping[Any, Any], allowed: tuple[str, ...], required: tuple[str, ...], what: str
+) -> None:
+    """Reject unknown keys (typos) first, then missing ones, naming them."""
+    unknown = sorted(str(k) for k in d if k not in allowed)
+    if unknown:
+        raise _Invalid(
+            f"{what}has unknown key(s) {', '.join(map(repr, unknown))}; "
+            f"expected {', '.join(map(repr, allowed))}"
+        )
+    missing = [k for k in required if k not in d]
+    if missing:
+        raise _Invalid(f"{what}is missing key(s) {', '.join(map(repr, missing))}")
+
+
 def _fmt_map(m: Map) -> str:
     (x0, x1), (y0, y1) = m
     return f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
@@ -105,15 +120,7 @@ def _normalise(
         if isinstance(s, Source):
             pos, var, w = s.position, s.variance, s.weight
         elif isinstance(s, Mapping):
-            missing = [key for key in _SOURCE_KEYS if key not in s]
-            if missing:
-                raise _Invalid(f"source {k} is missing {', '.join(map(repr, missing))}")
-            unknown = sorted(str(key) for key in s if key not in _SOURCE_KEYS)
-            if unknown:
-                raise _Invalid(
-                    f"source {k} has unknown key(s) {', '.join(map(repr, unknown))}; "
-                    f"expected {', '.join(map(repr, _SOURCE_KEYS))}"
-                )
+            _check_keys(s, _SOURCE_KEYS, _SOURCE_KEYS, f"source {k} ")
             pos, var, w = s["position"], s["variance"], s["weight"]
         else:
             raise _Invalid(f"source {k} must be an object with position, variance, weight")
@@ -225,15 +232,7 @@ class Scenario:
         try:
             if not isinstance(d, Mapping):
                 raise _Invalid(f"must be a JSON object, got {type(d).__name__}")
-            unknown = sorted(str(k) for k in d if k not in _KEYS)
-            if unknown:
-                raise _Invalid(
-                    f"unknown key(s) {', '.join(map(repr, unknown))}; "
-                    f"expected {', '.join(map(repr, _KEYS))}"
-                )
-            missing = [k for k in _REQUIRED if k not in d]
-            if missing:
-                raise _Invalid(f"missing key(s) {', '.join(map(repr, missing))}")
+            _check_keys(d, _KEYS, _REQUIRED, "")
             fields = _normalise(
                 d["map"],
                 d["noise_std"],
