@@ -113,6 +113,7 @@ class Brain:
         self.clock = _Clock()
         self.decision_ms: list[float] = []
         self.mode = "warmup"
+        self._asked_status: list[int] | None = None
         policy.attach(self)
 
     # -- views used by policies --------------------------------------------------
@@ -232,8 +233,22 @@ class Brain:
                     self.samples.add(np.asarray(p), v, own=False)
 
     def estimate(self) -> None:
-        """Fit the GP to the data set and predict mean and spread on the grid."""
-        self.gp.fit(self.samples.X, self.samples.y)
+        """Fit the GP to the data set and predict mean and spread on the grid.
+
+        The exact GP costs O(n^3) in the number of samples, and a swarm's data
+        sets grow with time and team size (10 robots reach thousands).  Beyond
+        ``gp.max_samples`` the fit uses the samples nearest this robot, where it
+        makes its decisions; farther regions relax towards the prior, which the
+        EID then treats as unexplored.  The cap is above what a paper trial
+        reaches (about 160 samples), so those runs use the exact GP.
+        """
+        X, y = self.samples.X, self.samples.y
+        cap = self.settings.gp.max_samples
+        if 0 < cap < len(y):
+            d2 = np.sum((X - self.position) ** 2, axis=1)
+            keep = np.sort(np.argsort(d2, kind="stable")[:cap])
+            X, y = X[keep], y[keep]
+        self.gp.fit(X, y)
         self.mean, self.std = self.gp.predict(self.grid.points, return_std=True)
 
     async def neighbour_consensus(self, t: int, local: np.ndarray | None) -> np.ndarray | None:
@@ -291,7 +306,13 @@ class Brain:
         )
 
     async def finished(self, t: int) -> bool:
-        body = await self._ask_field("status", t, {"known": sorted(self.known)})
+        """Ask the supervisor, but only when the known sources changed: the answer is a
+        function of that set alone, so an unchanged set needs no round trip."""
+        known = sorted(self.known)
+        if known == self._asked_status:
+            return False
+        body = await self._ask_field("status", t, {"known": known})
+        self._asked_status = known
         return bool(body["all_found"])
 
 

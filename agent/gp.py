@@ -55,6 +55,7 @@ class GPSettings:
     max_iter: int = 30
     restart_every: int = 10
     restart_length_scales: tuple[float, ...] = (0.5, 1.0, 2.0)
+    max_samples: int = 300  # 0: no cap (see agent.brain.Brain.estimate)
 
 
 def make_kernel(s: GPSettings) -> Kernel:

@@ -26,6 +26,9 @@ from typing import Any
 
 from agent.gp import GPSettings
 
+DEFAULT_MAX_ITERS = 1000
+"""The authors' iteration cap."""
+
 SPREADS = ("std", "var")
 WEIGHTS = ("paper", "authors")
 FOUND_RULES = ("authors", "paper")

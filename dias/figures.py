@@ -87,7 +87,9 @@ def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, p
         Line2D([], [], marker="*", ms=12, mfc="none", mec="r", ls="none", label="source missed"),
         Line2D([], [], color="k", ls="--", lw=0.8, label="final Voronoi cells"),
     ]
-    fig.legend(handles=keys, loc="outside lower center", ncol=len(keys), fontsize=8, frameon=False)
+    fig.legend(
+        handles=keys, loc="outside lower center", ncol=min(len(keys), 8), fontsize=8, frameon=False
+    )
     n_found = sum(s["found_at"] is not None for s in result["sources"])
     n_all = len(result["sources"])
     status = (

@@ -10,6 +10,8 @@ BLAS is pinned to one thread so that the linear algebra is reproducible too.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
+import re
 import time
 from collections.abc import Callable
 
@@ -19,24 +21,25 @@ from agent.brain import Brain
 from agent.grid import Grid
 from agent.policy import Policy
 from agent.registry import make_policy
-from agent.settings import Settings
+from agent.runinfo import finish_event, start_event
+from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.metrics import RunLog
+from dias.result import assemble_result
 from fieldsim.scenario import Scenario
-from fieldsim.service import FieldService
+from fieldsim.service import FieldService, scenario_event
+from swarm import keys
+from swarm.codec import encode
 from swarm.loss import LossModel
+from swarm.mcaplog import McapLog
 from swarm.memory import MemoryBus
 from swarm.messages import Message
-
-DEFAULT_MAX_ITERS = 1000
 
 
 def effective_scenario(scenario: Scenario, settings: Settings) -> Scenario:
     """The scenario with the settings' found radius d, when one is set."""
     if settings.found_radius is None:
         return scenario
-    from dataclasses import replace
-
-    return replace(scenario, found_radius=settings.found_radius)
+    return dataclasses.replace(scenario, found_radius=settings.found_radius)
 
 
 async def run_swarm(
@@ -47,8 +50,15 @@ async def run_swarm(
     max_iters: int = DEFAULT_MAX_ITERS,
     loss: LossModel | None = None,
     on_iteration: Callable[[int], None] | None = None,
+    recorder: Callable[[Message], None] | None = None,
 ) -> tuple[dict, RunLog]:
-    """Run one trial in process; return its scored result (see dias.metrics) and the log."""
+    """Run one trial in process; return its scored result (see dias.metrics) and the log.
+
+    ``recorder`` sees every published message and, so that a recording alone can be scored,
+    the same ``run`` events the Zenoh field and robots publish: the scenario
+    (fieldsim.service.scenario_event), each robot's start before the run and its finish after
+    it (agent.runinfo).
+    """
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
     factory = (lambda: make_policy(policy)) if isinstance(policy, str) else policy
@@ -70,25 +80,43 @@ async def run_swarm(
         Brain(i, scenario.robot_starts[i], scenario.map, bus.endpoint(i), factory(), settings, seed)
         for i in range(n)
     ]
+    name = policy if isinstance(policy, str) else getattr(brains[0].policy, "name", "?")
+    if recorder is not None:
+        bus.observe(recorder)
+        recorder(scenario_event(scenario, seed))
+        for i in range(n):
+            recorder(
+                start_event(
+                    i,
+                    policy=name,
+                    settings=settings,
+                    max_iters=max_iters,
+                    n_robots=n,
+                    seed=seed,
+                    loss=bus_loss,
+                )
+            )
     started = time.perf_counter()
-    await _run_all(brains, max_iters)
-    result = {
-        "schema": "dias.result/1",
-        "policy": policy if isinstance(policy, str) else getattr(brains[0].policy, "name", "?"),
-        "scenario": {"name": scenario.name, **scenario.to_dict()},
-        "seed": seed,
-        "max_iters": max_iters,
-        "found_rule": settings.found_rule,
-        "loss": {"p": bus_loss.p, "seed": bus_loss.seed, "kinds": sorted(bus_loss.kinds)},
-        "settings": settings.to_dict(),
-        **log.result(scenario, max_iters),
-    }
+    iterations = await _run_all(brains, max_iters)
+    if recorder is not None:
+        for i, brain in enumerate(brains):
+            recorder(finish_event(i, iterations[i], brain.transport.stats))
+    result = assemble_result(
+        log,
+        scenario,
+        policy=name,
+        settings=settings,
+        seed=seed,
+        max_iters=max_iters,
+        loss=bus_loss,
+    )
     result["timing"]["wall_s"] = time.perf_counter() - started
     return result, log
 
 
-async def _run_all(brains: list[Brain], max_iters: int) -> None:
-    """Run every brain; on the first failure cancel the others and raise it alone."""
+async def _run_all(brains: list[Brain], max_iters: int) -> list[int]:
+    """Run every brain and return each one's iteration count; on the first failure cancel
+    the others and raise it alone."""
     tasks = [asyncio.create_task(b.run(max_iters)) for b in brains]
     done, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
     for task in pending:
@@ -97,6 +125,25 @@ async def _run_all(brains: list[Brain], max_iters: int) -> None:
     for task in tasks:
         if task in done and task.exception() is not None:
             raise task.exception()
+    return [task.result() for task in tasks]
+
+
+def run_name(scenario: Scenario, seed: int) -> str:
+    """The run name of an in-process recording: the scenario and seed, as one key chunk."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "-", f"{scenario.name}-s{seed}")[-64:]
+
+
+def mcap_recorder(log: McapLog, run: str) -> Callable[[Message], None]:
+    """An observer that writes each message to ``log`` as the Zenoh recorder would: under
+    its Zenoh key, msgpack encoded, stamped with the time it was seen (never decreasing)."""
+    last = 0
+
+    def record(msg: Message) -> None:
+        nonlocal last
+        last = max(time.time_ns(), last)
+        log.write(keys.topic(run, msg), encode(msg), last)
+
+    return record
 
 
 def simulate(scenario: Scenario, **kwargs) -> dict:

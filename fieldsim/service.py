@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from fieldsim.scenario import Scenario
 from fieldsim.server import FieldModel
-from swarm.messages import FIELD, Message
+from swarm.messages import FIELD, Message, run_event
 
 
 class FieldService:
@@ -43,3 +43,10 @@ class FieldService:
         else:
             return None
         return Message(f"{msg.kind}_reply", FIELD, msg.t, msg.r, to=msg.sender, body=reply)
+
+
+def scenario_event(scenario: Scenario, seed: int) -> Message:
+    """The field's ``run`` message that lets a recording alone be scored: the truth and seed."""
+    return run_event(
+        FIELD, "scenario", {"scenario": {"name": scenario.name, **scenario.to_dict()}, "seed": seed}
+    )

@@ -11,19 +11,17 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable, Iterable
 
-from swarm.codec import decode, encode, pack_validated
-from swarm.inbox import Inbox
+from swarm.codec import encode, pack_validated
+from swarm.endpoint import Endpoint
 from swarm.loss import LossModel
 from swarm.messages import (
     FIELD,
     REPLY_OF,
     REQUEST_KINDS,
     Bounds,
-    InvalidMessage,
     Message,
     validate,
 )
-from swarm.transport import TransportStats
 
 Observer = Callable[[Message], None]
 FieldHandler = Callable[[Message], Message | None]
@@ -92,31 +90,12 @@ class MemoryBus:
             self._endpoints[dst]._receive(data)
 
 
-class MemoryTransport:
+class MemoryTransport(Endpoint):
     """One robot's endpoint on a :class:`MemoryBus`; implements swarm.transport.Transport."""
 
     def __init__(self, bus: MemoryBus, robot_id: int, window: int = 2) -> None:
+        super().__init__(robot_id, bus.n_robots, bus.loss, bus.bounds, window)
         self.bus = bus
-        self.robot_id = robot_id
-        self.stats = TransportStats()
-        self.inbox = Inbox(owner=robot_id, stats=self.stats, window=window)
-
-    def _decode(self, data: bytes) -> Message | None:
-        try:
-            return decode(data, bounds=self.bus.bounds, n_robots=self.bus.n_robots)
-        except InvalidMessage:
-            self.stats.invalid += 1
-            return None
-
-    def _receive(self, data: bytes) -> None:
-        # Same order as over the network: decode, then the receiver-side loss decision.
-        msg = self._decode(data)
-        if msg is None:
-            return
-        if self.bus.loss.keep(msg.sender, self.robot_id, msg.kind, msg.t, msg.r):
-            self.inbox.put(msg)
-        else:
-            self.inbox.mark_lost(msg.kind, msg.t, msg.r, msg.sender)
 
     async def publish(self, msg: Message) -> None:
         """Deliver ``msg`` now; an invalid outgoing message raises InvalidMessage (sender bug)."""
@@ -132,11 +111,6 @@ class MemoryTransport:
         for observer in self.bus._observers:
             observer(m)
         self.bus._deliver(m, data)
-
-    async def collect(
-        self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float
-    ) -> dict[int, Message]:
-        return await self.inbox.gather(kind, t, r, peers, timeout, alive=self.bus.alive)
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
         """Ask the field server synchronously (after one yield); None if there is none, the

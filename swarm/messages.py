@@ -8,6 +8,7 @@ depend on how the sender built the message (lists, numpy arrays, numpy scalars).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,6 +33,9 @@ DETECT = "detect"
 DETECT_REPLY = "detect_reply"
 STATUS = "status"
 STATUS_REPLY = "status_reply"
+RUN = "run"
+"""Run bookkeeping for observers: a robot's start/finish, the field's scenario (JSON info)."""
+RUN_EVENTS = ("start", "finish", "scenario")
 
 MODES = ("warmup", "sensing", "seeking", "done")
 
@@ -123,6 +127,10 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     },
     STATUS: {"known": FieldSpec("ints", min=0)},
     STATUS_REPLY: {"all_found": FieldSpec("bool")},
+    RUN: {
+        "event": FieldSpec("str", choices=frozenset(RUN_EVENTS)),
+        "info": FieldSpec("bytes"),  # UTF-8 JSON object, read only by observers
+    },
 }
 
 
@@ -248,7 +256,7 @@ def validate(msg: Message, *, bounds: Bounds | None = None, n_robots: int | None
         raise InvalidMessage("unknown kind")
     hi = _MAX_INT if n_robots is None else n_robots - 1
     sender = _int(msg.sender, "sender", FIELD, hi)
-    if (kind in REPLY_KINDS) != (sender == FIELD):
+    if kind != RUN and (kind in REPLY_KINDS) != (sender == FIELD):
         raise InvalidMessage("sender: replies come from the field server, all else from robots")
     t = _int(msg.t, "t", 0)
     r = _int(msg.r, "r", 0)
@@ -317,3 +325,20 @@ def unpack_mask(b: bytes, n: int) -> np.ndarray:
     if bits[n:].any():
         raise InvalidMessage("mask: padding bits set")
     return bits[:n].astype(bool)
+
+
+def run_event(sender: int, event: str, info: Mapping[str, Any], t: int = 0) -> Message:
+    """A ``run`` message: bookkeeping for observers, never read by a robot."""
+    payload = json.dumps(info, sort_keys=True, allow_nan=False).encode()
+    return Message(RUN, sender, t, body={"event": event, "info": payload})
+
+
+def run_event_info(msg: Message) -> dict[str, Any]:
+    """The JSON object of a ``run`` message (raises InvalidMessage if it is not one)."""
+    try:
+        info = json.loads(bytes(msg.body["info"]).decode())
+    except (ValueError, UnicodeDecodeError):
+        raise InvalidMessage("info: not a JSON object") from None
+    if not isinstance(info, dict):
+        raise InvalidMessage("info: not a JSON object")
+    return info

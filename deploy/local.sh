@@ -1,0 +1,138 @@
+#!/usr/bin/env bash
+# Run a whole DIAS swarm on this machine over Zenoh on loopback: one field, one
+# recorder and one process per robot. Waits for the run to end, scores it from
+# the recording alone (dias-report), prints the result, and stops every process
+# it started, on success, failure or Ctrl-C.
+set -uo pipefail
+
+usage() {
+  cat <<'USAGE'
+usage: deploy/local.sh [scenario options] [algorithm options] [--out DIR] [--run NAME]
+
+Starts dias-fieldsim, dias-recorder and N dias-agent processes on 127.0.0.1,
+waits for the run to finish, then writes DIR/result.json (the same schema as
+dias-sim), DIR/run.png, the recording DIR/run.mcap and each process's log in
+DIR/logs/.
+
+scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sources M
+                         --robots N  --seed S
+algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE
+robustness:              --loss P  --loss-seed S   (seeded loss of gossip messages)
+output:                  --out DIR   (default runs/local-<run>)
+                         --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
+                         --start-timeout SECONDS (default 30)  --quiet
+environment:             DIAS_BIN: folder of the dias-* commands (default: where dias-agent is on PATH)
+
+example: deploy/local.sh --set paper3 --trial 7 --seed 1 --out runs/zenoh-t7
+USAGE
+}
+
+die() { echo "local.sh: error: $*" >&2; exit 2; }
+
+SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=()
+OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage; exit 0 ;;
+    --set|--trial|--scenario|--random-sources|--robots|--seed)
+      [ $# -ge 2 ] || die "$1 needs a value"; SCEN+=("$1" "$2"); shift 2 ;;
+    --policy|--max-iters|--found-rule)
+      [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2"); shift 2 ;;
+    -p|--param)
+      [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2")
+      case "$2" in found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;; esac
+      shift 2 ;;
+    --loss|--loss-seed)
+      [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
+    --out) [ $# -ge 2 ] || die "--out needs a value"; OUT="$2"; shift 2 ;;
+    --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
+    --start-timeout) [ $# -ge 2 ] || die "--start-timeout needs a value"; TIMEOUT="$2"; shift 2 ;;
+    --quiet) QUIET=1; shift ;;
+    *) die "unknown option '$1' (see deploy/local.sh --help)" ;;
+  esac
+done
+
+if [ -z "${DIAS_BIN:-}" ] && command -v dias-agent >/dev/null; then
+  DIAS_BIN="$(dirname "$(command -v dias-agent)")"
+fi
+BIN="${DIAS_BIN:-}"
+[ -n "$BIN" ] || die "dias-agent is not on PATH: install the project (pip install -e .), activate its venv, or set DIAS_BIN"
+PY="$BIN/python3"; [ -x "$PY" ] || PY="$BIN/python"; [ -x "$PY" ] || PY=python3
+for cmd in dias-fieldsim dias-recorder dias-agent dias-report; do
+  [ -x "$BIN/$cmd" ] || die "$BIN/$cmd not found: install the project (pip install -e .) or set DIAS_BIN"
+done
+
+N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
+OUT="${OUT:-runs/$RUN}"
+mkdir -p "$OUT/logs" || die "cannot create $OUT"
+rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png"
+
+# N+1 free loopback ports: the field's, then one per robot.
+read -r -a PORTS <<<"$("$PY" - "$((N + 1))" <<'PYEOF'
+import socket, sys
+socks = [socket.socket() for _ in range(int(sys.argv[1]))]
+for s in socks:
+    s.bind(("127.0.0.1", 0))
+print(" ".join(str(s.getsockname()[1]) for s in socks))
+PYEOF
+)"
+SEED_EP="tcp/127.0.0.1:${PORTS[0]}"
+
+PIDS=()
+cleanup() {
+  local pid
+  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null; done
+  for _ in 1 2 3 4 5 6 7 8 9 10; do
+    local alive=0
+    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [ $alive = 0 ] && return
+    sleep 0.2
+  done
+  for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null; done
+}
+trap 'cleanup; exit 130' INT
+trap 'cleanup; exit 143' TERM
+trap 'cleanup' EXIT
+
+say() { [ $QUIET = 1 ] || echo "local.sh: $*" >&2; }
+
+"$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" --exit-when-done "${SCEN[@]}" \
+  "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
+PIDS+=($!)
+"$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" --out "$OUT/run.mcap" --exit-when-done \
+  >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
+RECORDER=$!
+PIDS+=($RECORDER)
+# the recorder says when it is subscribed; robots must not talk before that
+for _ in $(seq 100); do
+  grep -q "recording" "$OUT/logs/recorder.log" 2>/dev/null && break
+  kill -0 $RECORDER 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; exit 1; }
+  sleep 0.1
+done
+say "run $RUN: field on $SEED_EP, $N robots, output in $OUT"
+
+AGENTS=()
+for ((i = 0; i < N; i++)); do
+  "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/127.0.0.1:${PORTS[$((i + 1))]}" \
+    --connect "$SEED_EP" --start-timeout "$TIMEOUT" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
+    2>"$OUT/logs/agent-$i.log" &
+  AGENTS+=($!)
+  PIDS+=($!)
+done
+
+FAILED=0
+for ((i = 0; i < N; i++)); do
+  if ! wait "${AGENTS[$i]}"; then
+    FAILED=1
+    echo "local.sh: robot $i failed: $(tail -n 1 "$OUT/logs/agent-$i.log")" >&2
+  fi
+done
+# the recorder exits by itself once every robot has left; give it a moment
+for _ in $(seq 50); do kill -0 $RECORDER 2>/dev/null || break; sleep 0.1; done
+cleanup
+wait 2>/dev/null
+[ $FAILED = 0 ] || exit 1
+
+REPORT=(--out "$OUT")
+[ $QUIET = 1 ] && REPORT+=(--quiet)
+"$BIN/dias-report" "$OUT/run.mcap" "${REPORT[@]}"

@@ -1,0 +1,42 @@
+"""The result object of a run (``result.json``), assembled in one place.
+
+The in-process runner and ``dias-report`` (a recording) both build it here, so a run scored
+live and the same run scored from its recording give the same object.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from agent.runinfo import loss_info
+from agent.settings import Settings
+from dias.metrics import RunLog
+from fieldsim.scenario import Scenario
+from swarm.loss import LossModel
+
+SCHEMA = "dias.result/1"
+
+
+def assemble_result(
+    log: RunLog,
+    scenario: Scenario,
+    *,
+    policy: str,
+    settings: Settings,
+    seed: int,
+    max_iters: int,
+    loss: LossModel,
+) -> dict[str, Any]:
+    """The run's inputs followed by its scores (``log.result``); ``scenario`` is the one the
+    field served (with the settings' found radius).  ``timing.wall_s`` is the caller's."""
+    return {
+        "schema": SCHEMA,
+        "policy": policy,
+        "scenario": {"name": scenario.name, **scenario.to_dict()},
+        "seed": seed,
+        "max_iters": max_iters,
+        "found_rule": settings.found_rule,
+        "loss": loss_info(loss),
+        "settings": settings.to_dict(),
+        **log.result(scenario, max_iters),
+    }

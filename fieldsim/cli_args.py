@@ -1,0 +1,107 @@
+"""Command-line pieces shared by every dias command that takes a scenario.
+
+``dias-sim``, ``dias-agent`` and ``dias-fieldsim`` choose their scenario the
+same way, with the same words and the same one-line errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fieldsim.generate import random_scenario
+from fieldsim.paper import PAPER_SETS, paper_trial
+from fieldsim.scenario import Scenario
+from swarm.cliutil import OneLineParser, UsageError
+
+__all__ = ["OneLineParser", "UsageError", "add_scenario_arguments", "load_scenario"]
+
+
+def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """--set/--trial, --scenario, --random-sources, and --robots and --seed."""
+    where = p.add_argument_group("scenario (pick one; default: --set paper3 --trial 0)")
+    choice = where.add_mutually_exclusive_group()
+    choice.add_argument(
+        "--set",
+        choices=PAPER_SETS,
+        metavar="NAME",
+        help=f"one of the paper's scenario sets: {', '.join(PAPER_SETS)} (3, 5 or 7 sources)",
+    )
+    choice.add_argument(
+        "--scenario", type=Path, metavar="FILE", help="a scenario JSON file (see the README)"
+    )
+    choice.add_argument(
+        "--random-sources",
+        type=int,
+        metavar="M",
+        help="a random map with M sources, generated from --seed",
+    )
+    where.add_argument(
+        "--trial", type=int, metavar="K", help="which trial of the paper set to run (default 0)"
+    )
+    where.add_argument(
+        "--robots",
+        type=int,
+        metavar="N",
+        help="team size; for a paper set or file, the first N of its robot starts "
+        "(default: all of them); for a random map, N generated starts (default 3)",
+    )
+    where.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="seed of the measurement noise, and of the random map (default 0)",
+    )
+
+
+def check_scenario_arguments(args: argparse.Namespace) -> None:
+    """Range checks argparse cannot express, each with its own plain message."""
+    if args.robots is not None and args.robots < 1:
+        raise UsageError(f"--robots must be >= 1, got {args.robots}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    if args.random_sources is not None and args.random_sources < 1:
+        raise UsageError(f"--random-sources must be >= 1, got {args.random_sources}")
+    if args.trial is not None and (args.scenario is not None or args.random_sources is not None):
+        raise UsageError("--trial only applies to --set")
+
+
+def load_scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario the options ask for, cut to --robots (raises ScenarioError)."""
+    check_scenario_arguments(args)
+    if args.random_sources is not None:
+        n = 3 if args.robots is None else args.robots
+        return random_scenario(args.random_sources, args.seed, n_robots=n)
+    if args.scenario is not None:
+        scenario = Scenario.load(args.scenario)
+    else:
+        trial = 0 if args.trial is None else args.trial
+        scenario = paper_trial(args.set or "paper3", trial)
+    return scenario if args.robots is None else scenario.with_robots(args.robots)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m fieldsim.cli_args SCENARIO-OPTIONS``: check them, print the team size.
+
+    Launch scripts use it to validate a scenario choice before starting any
+    process, and to know how many robots to start.
+    """
+    import sys
+
+    from fieldsim.scenario import ScenarioError
+
+    p = OneLineParser(prog="dias-scenario", description=main.__doc__)
+    add_scenario_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        scenario = load_scenario(args)
+    except (UsageError, ScenarioError) as e:
+        print(f"dias: error: {e}", file=sys.stderr)
+        return 2
+    print(scenario.n_robots)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,225 @@
+"""``dias-fieldsim``: the ground truth of a run, served over Zenoh.
+
+The only process that knows where the sources are.  It answers the robots'
+``measure``, ``detect`` and ``status`` queries with the same
+:class:`~fieldsim.service.FieldService` and seeded noise as the in-process
+swarm, so a robot gets the same bits from either.  It holds the liveliness
+token ``dias/<run>/alive/field`` (robots wait for it before starting) and
+publishes the scenario as a ``run`` message whenever a robot joins, so a
+recorder started at any time before the robots has it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import json
+import signal
+import sys
+import threading
+
+import zenoh
+
+from fieldsim.cli_args import (
+    OneLineParser,
+    UsageError,
+    add_scenario_arguments,
+    load_scenario,
+)
+from fieldsim.scenario import ScenarioError
+from fieldsim.service import FieldService, scenario_event
+from swarm import keys
+from swarm.cliutil import run_tool
+from swarm.codec import decode, encode
+from swarm.messages import REQUEST_KINDS, InvalidMessage
+from swarm.zenoh_transport import ENCODING
+from swarm.zsession import (
+    ZenohSetupError,
+    add_zenoh_arguments,
+    close_session,
+    config_from_args,
+    open_session,
+)
+
+PROG = "dias-fieldsim"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(
+        prog=PROG,
+        description="Serve one scenario's field to the robots of a run over Zenoh: noisy "
+        "measurements, source detection and the end-of-run status. Runs until SIGINT/SIGTERM, "
+        "or with --exit-when-done until every robot that joined has left.",
+    )
+    add_scenario_arguments(p)
+    p.add_argument(
+        "--found-radius",
+        type=float,
+        metavar="D",
+        help="override the scenario's found radius d (the agents' -p found_radius)",
+    )
+    add_zenoh_arguments(p)
+    p.add_argument(
+        "--exit-when-done",
+        action="store_true",
+        help="exit once at least one robot has joined and all robots have left",
+    )
+    p.add_argument("--quiet", action="store_true", help="no log lines on stderr")
+    return p
+
+
+class FieldServer:
+    """Queryables over a FieldService; request handling runs on Zenoh's threads."""
+
+    def __init__(self, session: zenoh.Session, run: str, service: FieldService) -> None:
+        self.session = session
+        self.run = run
+        self.service = service
+        scenario = service.model.scenario
+        self.bounds = scenario.map
+        self.n_robots = scenario.n_robots
+        self.invalid = 0
+        self._lock = threading.Lock()
+        self._declared: list = []
+
+    def _handler(self, kind: str):
+        def on_query(query: zenoh.Query) -> None:
+            data = query.payload.to_bytes() if query.payload is not None else b""
+            try:
+                msg = decode(data, bounds=self.bounds, n_robots=self.n_robots)
+                if msg.kind != kind:
+                    raise InvalidMessage(f"a {msg.kind!r} message sent to the {kind} queryable")
+            except InvalidMessage as e:
+                with self._lock:
+                    self.invalid += 1
+                query.reply_err(f"invalid request: {e}".encode())
+                return
+            with self._lock:
+                reply = self.service.handle(msg)
+            query.reply(query.key_expr, encode(reply), encoding=ENCODING)
+
+        return on_query
+
+    def start(self) -> None:
+        self._declared.append(
+            self.session.declare_queryable(f"{keys.prefix(self.run)}/field/info", self._info)
+        )
+        for kind in sorted(REQUEST_KINDS):
+            self._declared.append(
+                self.session.declare_queryable(
+                    keys.field_query(self.run, kind), self._handler(kind)
+                )
+            )
+        self._declared.append(
+            self.session.liveliness().declare_token(keys.alive(self.run, "field"))
+        )
+
+    def _info(self, query: zenoh.Query) -> None:
+        """Plain JSON for people and third-party tools (``zenoh get``); no ground truth."""
+        model = self.service.model
+        with self._lock:
+            info = {
+                "run": self.run,
+                "scenario": model.scenario.name,
+                "map": model.scenario.map,
+                "robots": self.n_robots,
+                "seed": model.seed,
+                "requests": self.service.requests,
+                "invalid": self.invalid,
+            }
+        query.reply(
+            query.key_expr, json.dumps(info).encode(), encoding=zenoh.Encoding.APPLICATION_JSON
+        )
+
+    def publish_scenario(self) -> None:
+        model = self.service.model
+        msg = scenario_event(model.scenario, model.seed)
+        self.session.put(
+            keys.topic(self.run, msg),
+            encode(msg),
+            encoding=ENCODING,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
+
+    def stop(self) -> None:
+        for entity in reversed(self._declared):
+            with contextlib.suppress(Exception):
+                entity.undeclare()
+        self._declared.clear()
+
+
+async def serve(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args)
+    if args.found_radius is not None:
+        if not args.found_radius > 0:
+            raise UsageError(f"--found-radius must be > 0, got {args.found_radius}")
+        scenario = dataclasses.replace(scenario, found_radius=args.found_radius)
+    keys.check_run_name(args.run)
+    config = config_from_args(args)
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    session = await asyncio.to_thread(open_session, config)
+    server = FieldServer(session, args.run, FieldService(scenario, args.seed))
+    seen: set[int] = set()
+    alive: set[int] = set()
+
+    def on_robot(key: str, put: bool) -> None:
+        who = keys.parse_alive(key)
+        if not isinstance(who, int):
+            return
+        if put:
+            seen.add(who)
+            alive.add(who)
+            server.publish_scenario()
+        else:
+            alive.discard(who)
+        if args.exit_when_done and seen and not alive:
+            stop.set()
+
+    def on_liveliness(sample: zenoh.Sample) -> None:
+        put = sample.kind == zenoh.SampleKind.PUT
+        with contextlib.suppress(RuntimeError):
+            loop.call_soon_threadsafe(on_robot, str(sample.key_expr), put)
+
+    try:
+        server.start()
+        watcher = session.liveliness().declare_subscriber(
+            f"{keys.prefix(args.run)}/alive/*", on_liveliness, history=True
+        )
+        server.publish_scenario()
+        if not args.quiet:
+            print(
+                f"{PROG}: serving {scenario.name} ({len(scenario.sources)} sources, "
+                f"{scenario.n_robots} robots, seed {args.seed}) for run {args.run}",
+                file=sys.stderr,
+            )
+        await stop.wait()
+        watcher.undeclare()
+    finally:
+        server.stop()
+        await close_session(session)
+    if not args.quiet:
+        print(
+            f"{PROG}: answered {server.service.requests} requests "
+            f"({server.invalid} invalid) for {len(seen)} robots",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_tool(
+        PROG,
+        build_parser(),
+        argv,
+        lambda args: asyncio.run(serve(args)),
+        bad_input=(ScenarioError, ZenohSetupError, ValueError),
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,56 @@
+"""What every dias command-line tool shares: one-line errors."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import NoReturn
+
+
+class UsageError(Exception):
+    """Bad input from the command line; the message is the one line printed (exit 2)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line, like every other error of the tools."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def run_tool(
+    prog: str,
+    parser: argparse.ArgumentParser,
+    argv: list[str] | None,
+    body: Callable[[argparse.Namespace], int | str],
+    *,
+    bad_input: tuple[type[BaseException], ...] = (),
+    failures: tuple[type[BaseException], ...] = (),
+) -> int:
+    """Parse, run ``body`` and map what it raises onto the tools' exit statuses.
+
+    ``body`` returns an exit status, or a summary line to print (status 0).
+    Bad input (``UsageError`` and ``bad_input``) is status 2, a failed run
+    (``failures``) 1, Ctrl-C 130; each with one line on stderr, no traceback.
+    """
+    try:
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as e:  # --help (0) or a usage error (2)
+            return e.code if isinstance(e.code, int) else 2
+        try:
+            out = body(args)
+        except (UsageError, *bad_input) as e:
+            print(f"{prog}: error: {e}", file=sys.stderr)
+            return 2
+        except failures as e:
+            print(f"{prog}: error: {e}", file=sys.stderr)
+            return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    if isinstance(out, str):
+        print(out)
+        return 0
+    return out

@@ -1,0 +1,61 @@
+"""What every transport does on receipt, written once.
+
+A received payload is decoded and validated, then the receiver-side loss rule
+decides whether it reaches the inbox or leaves a tombstone there.  The memory
+bus and the Zenoh transport both deliver bytes here, so a message means the
+same thing, is dropped for the same reasons and is lost by the same rule in
+both bodies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from swarm.codec import decode
+from swarm.inbox import Inbox
+from swarm.loss import LossModel
+from swarm.messages import Bounds, InvalidMessage, Message
+from swarm.transport import TransportStats
+
+
+class Endpoint:
+    """Receive side of one robot's transport: decode, validate, lose, file."""
+
+    def __init__(
+        self,
+        robot_id: int,
+        n_robots: int,
+        loss: LossModel,
+        bounds: Bounds | None,
+        window: int = 2,
+    ) -> None:
+        self.robot_id = robot_id
+        self.n_robots = n_robots
+        self.loss = loss
+        self.bounds = bounds
+        self.stats = TransportStats()
+        self.inbox = Inbox(owner=robot_id, stats=self.stats, window=window)
+
+    def _decode(self, data: bytes) -> Message | None:
+        try:
+            return decode(data, bounds=self.bounds, n_robots=self.n_robots)
+        except InvalidMessage:
+            self.stats.invalid += 1
+            return None
+
+    def _receive(self, data: bytes) -> None:
+        msg = self._decode(data)
+        if msg is None:
+            return
+        if self.loss.keep(msg.sender, self.robot_id, msg.kind, msg.t, msg.r):
+            self.inbox.put(msg)
+        else:
+            self.inbox.mark_lost(msg.kind, msg.t, msg.r, msg.sender)
+
+    def alive(self) -> frozenset[int]:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    async def collect(
+        self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float
+    ) -> dict[int, Message]:
+        return await self.inbox.gather(kind, t, r, peers, timeout, alive=self.alive)

@@ -1,0 +1,226 @@
+"""``dias-recorder``: record every message of a Zenoh run to an MCAP file.
+
+It subscribes to ``dias/<run>/**`` and to the run's liveliness tokens, and writes each put
+as it arrives (topic: the key, data: the msgpack payload, log time: the receive time) and
+each token change as a small JSON message on the token's key.  ``dias-report`` scores the
+file afterwards; the ``mcap`` CLI and Foxglove open it too.
+
+Zenoh's callbacks only copy the bytes and hand them to the event loop (swarm.zsession); the
+file is written from the loop.  On SIGINT or SIGTERM (a background job of a script ignores
+SIGINT, so SIGTERM is the one that matters) the session is closed first, what it delivered
+until then is written, and the file is finished, so nothing received is lost.
+
+Exit status: 0 when the recording was finished (also after a signal), 1 when writing failed,
+2 for bad input; every error is one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from swarm import keys, zsession
+from swarm.cliutil import OneLineParser, UsageError, run_tool
+from swarm.mcaplog import JSON, MSGPACK, McapLog
+
+PROG = "dias-recorder"
+FLUSH_S = 1.0
+"""Finish the chunk in progress at least this often, so a hard kill loses at most ~1 s."""
+ALIVE = b'{"alive": true}'
+GONE = b'{"alive": false}'
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(
+        prog=PROG,
+        description="Record every message of a Zenoh run (dias/<run>/**) and its liveliness "
+        "tokens to an MCAP file, until SIGINT/SIGTERM (or the robots are gone, with "
+        "--exit-when-done). Prints one summary line on stdout.",
+    )
+    zsession.add_zenoh_arguments(p)
+    p.add_argument(
+        "--out", type=Path, metavar="FILE", help="the MCAP file to write (default <run>.mcap)"
+    )
+    p.add_argument(
+        "--exit-when-done",
+        action="store_true",
+        help="stop by itself once a robot has been seen and every robot's token is gone",
+    )
+    p.add_argument(
+        "--linger",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="with --exit-when-done, keep recording S seconds after the last robot left, "
+        "for its last messages (default 0.5)",
+    )
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no notes on stderr (without it, a 'recording ...' line says when it is subscribed)",
+    )
+    return p
+
+
+class Recorder:
+    """Writes what the session delivers; runs on the event loop only."""
+
+    def __init__(
+        self,
+        log: McapLog,
+        stop: asyncio.Event,
+        *,
+        exit_when_done: bool = False,
+        linger: float = 0.5,
+        note: Callable[[str], None] = lambda _: None,
+    ) -> None:
+        self.log = log
+        self.stop = stop
+        self.exit_when_done = exit_when_done
+        self.linger = linger
+        self.note = note
+        self.robots: set[int] = set()
+        self.seen_robot = False
+        self.error: OSError | None = None
+        self._last_ns = 0
+        self._done: asyncio.TimerHandle | None = None
+
+    def _write(self, key: str, data: bytes, encoding: str) -> None:
+        if self.log.closed or self.error is not None:
+            return
+        # never decreasing, so log-time order is arrival order even if the clock steps back
+        self._last_ns = max(time.time_ns(), self._last_ns)
+        try:
+            self.log.write(key, data, self._last_ns, encoding)
+        except OSError as e:
+            self.error = e
+            self.stop.set()
+
+    def on_put(self, key: str, data: bytes) -> None:
+        self._write(key, data, MSGPACK)
+
+    def on_alive(self, key: str, alive: bool) -> None:
+        self._write(key, ALIVE if alive else GONE, JSON)
+        who = keys.parse_alive(key)
+        name = f"robot {who}" if isinstance(who, int) else who or key
+        self.note(f"{name} {'up' if alive else 'gone'}")
+        if not isinstance(who, int):
+            return
+        if alive:
+            self.robots.add(who)
+            self.seen_robot = True
+            if self._done is not None:
+                self._done.cancel()
+                self._done = None
+        else:
+            self.robots.discard(who)
+            if self.exit_when_done and self.seen_robot and not self.robots and self._done is None:
+                loop = asyncio.get_running_loop()
+                self._done = loop.call_later(self.linger, self.stop.set)
+
+
+def _alive_to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bool], Any]):
+    """Like zsession.to_loop for liveliness samples: (key, alive) to ``handle`` on ``loop``."""
+
+    def callback(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with contextlib.suppress(RuntimeError):  # the loop has closed: shutting down
+            loop.call_soon_threadsafe(handle, key, alive)
+
+    return callback
+
+
+def _check(args: argparse.Namespace) -> Path:
+    """Range checks and the output path; raises UsageError."""
+    try:
+        keys.check_run_name(args.run)
+    except ValueError as e:
+        raise UsageError(f"--run: {e}") from None
+    if not (math.isfinite(args.linger) and args.linger >= 0):
+        raise UsageError(f"--linger must be a number >= 0, got {args.linger}")
+    out: Path = args.out if args.out is not None else Path(f"{args.run}.mcap")
+    if out.is_dir():
+        raise UsageError(f"--out {out} is a directory")
+    return out
+
+
+async def record(args: argparse.Namespace, out: Path, cfg: zenoh.Config) -> tuple[McapLog, int]:
+    """Record until stopped; returns the (closed) log and the exit status."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        log = McapLog(out)
+    except OSError as e:
+        raise UsageError(f"--out {out}: cannot write ({e.strerror or e})") from None
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):  # installed first: a signal always finishes
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        session = await asyncio.to_thread(zsession.open_session, cfg)
+    except zsession.ZenohSetupError:
+        log.close()
+        out.unlink(missing_ok=True)
+        raise
+    note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
+    rec = Recorder(log, stop, exit_when_done=args.exit_when_done, linger=args.linger, note=note)
+    try:
+        session.declare_subscriber(keys.everything(args.run), zsession.to_loop(loop, rec.on_put))
+        session.liveliness().declare_subscriber(
+            f"{keys.prefix(args.run)}/alive/**",
+            _alive_to_loop(loop, rec.on_alive),
+            history=True,
+        )
+        note(f"recording {keys.everything(args.run)} to {out} (stop with Ctrl-C or SIGTERM)")
+        while not stop.is_set():
+            try:
+                await asyncio.wait_for(stop.wait(), FLUSH_S)
+            except asyncio.TimeoutError:
+                try:
+                    log.flush()
+                except OSError as e:
+                    rec.error = e
+                    break
+    finally:
+        await zsession.close_session(session)
+        for _ in range(3):  # run what Zenoh handed to the loop before it closed
+            await asyncio.sleep(0)
+        try:
+            log.close()
+        except OSError as e:
+            rec.error = rec.error or e
+    if rec.error is not None:
+        print(f"{PROG}: error: writing {out}: {rec.error.strerror or rec.error}", file=sys.stderr)
+        return log, 1
+    return log, 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``dias-recorder``; returns the exit status."""
+
+    def body(args: argparse.Namespace) -> int:
+        out = _check(args)
+        cfg = zsession.config_from_args(args)
+        log, status = asyncio.run(record(args, out, cfg))
+        topics = len(log.counts)
+        print(
+            f"recorded {log.total} message{'s' if log.total != 1 else ''} on {topics} "
+            f"topic{'s' if topics != 1 else ''} to {out}"
+        )
+        return status
+
+    return run_tool(PROG, build_parser(), argv, body, bad_input=(zsession.ZenohSetupError,))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

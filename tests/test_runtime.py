@@ -1,0 +1,260 @@
+"""The Zenoh runtime with real processes on loopback: one process per robot.
+
+These start real ``dias-fieldsim``, ``dias-recorder`` and ``dias-agent``
+processes (through ``deploy/local.sh`` or directly), talk over TCP on
+127.0.0.1, and compare what they did with the in-process swarm, bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from dias.sim import simulate
+from fieldsim import paper_trial
+from swarm.codec import decode
+from swarm.mcaplog import read_mcap
+from swarm.messages import run_event_info
+
+BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parent.parent
+LOCAL_SH = ROOT / "deploy" / "local.sh"
+ENV = {**os.environ, "DIAS_BIN": str(BIN), "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
+
+
+def free_ports(n: int) -> list[int]:
+    socks = [socket.socket() for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+def start(cmd: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        [str(BIN / cmd[0]), *cmd[1:]], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def stop(*procs: subprocess.Popen) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    out = tmp_path_factory.mktemp("local")
+    proc = subprocess.run(
+        ["bash", str(LOCAL_SH), "--set", "paper3", "--trial", "0", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=ENV,
+    )
+    return out, proc
+
+
+def test_processes_match_in_process_swarm_exactly(local_run) -> None:
+    out, proc = local_run
+    assert proc.returncode == 0, proc.stderr
+    assert "all 3 sources found" in proc.stdout
+    zenoh = json.loads((out / "result.json").read_text())
+    sim = simulate(paper_trial("paper3", 0))
+    assert zenoh["iterations"] == sim["iterations"] and zenoh["all_found"]
+    for key in ("trajectories", "modes", "targets", "sources", "wrmse", "path_length"):
+        assert zenoh[key] == sim[key], key
+    assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_recording_holds_every_published_message(local_run) -> None:
+    out, _ = local_run
+    counts: Counter[str] = Counter()
+    published: dict[int, int] = {}
+    for topic, data, _t, encoding in read_mcap(out / "run.mcap"):
+        if encoding != "msgpack":
+            continue
+        msg = decode(data)
+        if "/robot/" not in topic:
+            continue
+        if msg.kind == "run" and run_event_info(msg).get("stats"):
+            published[msg.sender] = run_event_info(msg)["stats"]["published"]
+        else:
+            counts[msg.sender] += 1
+    # a robot's finish message counts what it published before it, start included
+    assert published and set(published) == {0, 1, 2}
+    assert dict(counts) == published
+
+
+def test_duplicate_and_out_of_range_ids(tmp_path) -> None:
+    field_port, a, b = free_ports(3)
+    seed = f"tcp/127.0.0.1:{field_port}"
+    field = start(["dias-fieldsim", "--run", "dup", "--listen", seed, "--quiet"])
+    first = start(
+        [
+            "dias-agent",
+            "--id",
+            "0",
+            "--run",
+            "dup",
+            "--listen",
+            f"tcp/127.0.0.1:{a}",
+            "--connect",
+            seed,
+            "--start-timeout",
+            "20",
+            "--quiet",
+        ]
+    )
+    try:
+        time.sleep(2.0)
+        second = subprocess.run(
+            [
+                str(BIN / "dias-agent"),
+                "--id",
+                "0",
+                "--run",
+                "dup",
+                "--listen",
+                f"tcp/127.0.0.1:{b}",
+                "--connect",
+                seed,
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert second.returncode == 2
+        assert "already running" in second.stderr and "Traceback" not in second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1
+    finally:
+        stop(first, field)
+    bad = subprocess.run(
+        [str(BIN / "dias-agent"), "--id", "3", "--run", "x"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert bad.returncode == 2 and "out of range" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_unreachable_endpoint_and_absent_field_are_bounded() -> None:
+    (closed,) = free_ports(1)
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [
+            str(BIN / "dias-agent"),
+            "--id",
+            "0",
+            "--run",
+            "lonely",
+            "--robots",
+            "1",
+            "--connect",
+            f"tcp/127.0.0.1:{closed}",
+            "--start-timeout",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert time.monotonic() - t0 < 20
+    assert proc.returncode == 1, proc.stderr
+    assert "the field" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_third_party_client_watches_the_swarm(tmp_path) -> None:
+    """The `zenoh` command of zenoh-cli sees the swarm's keys, tokens and the field."""
+    zenoh_cli = BIN / "zenoh"
+    if not zenoh_cli.exists():
+        pytest.fail("zenoh-cli is a test dependency: pip install -e '.[test]'")
+    field_port, agent_port = free_ports(2)
+    seed = f"tcp/127.0.0.1:{field_port}"
+    cli = [str(zenoh_cli), "--connect", seed, "--cfg", "scouting/multicast/enabled:false"]
+    field = start(
+        [
+            "dias-fieldsim",
+            "--run",
+            "watch",
+            "--robots",
+            "1",
+            "--listen",
+            seed,
+            "--exit-when-done",
+            "--quiet",
+        ]
+    )
+    watcher = subprocess.Popen(
+        [*cli, "subscribe", "-k", "dias/watch/**", "--line", "{key}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(1.5)
+        info = subprocess.run(
+            [*cli, "get", "-s", "dias/watch/field/info", "--decoder", "text"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert '"robots": 1' in info.stdout, info.stdout + info.stderr
+        tokens = subprocess.run(
+            [*cli, "liveliness", "get", "-k", "dias/watch/alive/*"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert "dias/watch/alive/field" in tokens.stdout, tokens.stdout + tokens.stderr
+        agent = subprocess.run(
+            [
+                str(BIN / "dias-agent"),
+                "--id",
+                "0",
+                "--run",
+                "watch",
+                "--robots",
+                "1",
+                "--listen",
+                f"tcp/127.0.0.1:{agent_port}",
+                "--connect",
+                seed,
+                "--max-iters",
+                "5",
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert agent.returncode == 0, agent.stderr
+        time.sleep(1.0)
+    finally:
+        watcher.send_signal(signal.SIGINT)
+        try:
+            seen, _ = watcher.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            watcher.kill()
+            seen, _ = watcher.communicate()
+        stop(field)
+    for key in ("dias/watch/robot/0/state", "dias/watch/robot/0/estimate", "dias/watch/field/run"):
+        assert key in seen, key
