@@ -258,3 +258,70 @@ def test_third_party_client_watches_the_swarm(tmp_path) -> None:
         stop(field)
     for key in ("dias/watch/robot/0/state", "dias/watch/robot/0/estimate", "dias/watch/field/run"):
         assert key in seen, key
+
+
+def test_a_dead_peer_is_not_waited_for() -> None:
+    """SIGKILL one robot mid-run: the others notice at once (liveliness) and finish."""
+    ports = free_ports(4)
+    seed = f"tcp/127.0.0.1:{ports[0]}"
+    common = ["--run", "die", "--set", "paper3", "--trial", "2", "--max-iters", "300"]
+    field = start(["dias-fieldsim", *common[:6], "--listen", seed, "--quiet"])
+    agents = [
+        start(
+            [
+                "dias-agent",
+                "--id",
+                str(i),
+                *common,
+                "--listen",
+                f"tcp/127.0.0.1:{ports[i + 1]}",
+                "--connect",
+                seed,
+            ]
+        )
+        for i in range(3)
+    ]
+    try:
+        time.sleep(3.0)  # discovery, then a few iterations
+        agents[2].kill()
+        t0 = time.monotonic()
+        for p in agents[:2]:
+            assert p.wait(120) == 0, p.stderr.read()
+        assert time.monotonic() - t0 < 120
+        assert "finished after" in agents[0].stderr.read()
+    finally:
+        stop(*agents, field)
+
+
+def test_a_dead_field_ends_the_run_with_a_message() -> None:
+    ports = free_ports(2)
+    seed = f"tcp/127.0.0.1:{ports[0]}"
+    common = ["--run", "nofield", "--robots", "1"]
+    # a tiny found radius: the robot keeps searching until the field disappears
+    field = start(["dias-fieldsim", *common, "--found-radius", "1e-6", "--listen", seed, "--quiet"])
+    agent = start(
+        [
+            "dias-agent",
+            "--id",
+            "0",
+            *common,
+            "--listen",
+            f"tcp/127.0.0.1:{ports[1]}",
+            "--connect",
+            seed,
+            "-p",
+            "timeout=1",
+            "--quiet",
+        ]
+    )
+    try:
+        time.sleep(3.0)
+        assert agent.poll() is None, "the robot should still be searching"
+        field.kill()
+        t0 = time.monotonic()
+        assert agent.wait(30) == 1
+        assert time.monotonic() - t0 < 15
+        err = agent.stderr.read()
+        assert "field did not answer" in err and "Traceback" not in err
+    finally:
+        stop(agent, field)
