@@ -27,7 +27,8 @@ def compare_with_refitting(result: dict, scenario, repeats: int = 3) -> None:
     """Time one GP update the authors' way (10 restarts, 2500-point predict) against ours."""
     grid = Grid(scenario.map)
     X = np.array(result["trajectories"][0])
-    y = scenario.field()(X)
+    noise = np.random.default_rng(0).normal(0.0, scenario.noise_std, len(X))
+    y = scenario.field()(X) + noise  # as measured
     ours, theirs = [], []
     with threadpool_limits(limits=1):
         for _ in range(repeats):
