@@ -61,7 +61,7 @@ async def run_swarm(
     """
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
-    factory = (lambda: make_policy(policy)) if isinstance(policy, str) else policy
+    factory = (lambda: make_policy(policy, scenario)) if isinstance(policy, str) else policy
     n = scenario.n_robots
     grid = Grid(scenario.map, settings.grid_size)
     log = RunLog(n, grid)

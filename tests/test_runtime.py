@@ -260,6 +260,28 @@ def test_third_party_client_watches_the_swarm(tmp_path) -> None:
         assert key in seen, key
 
 
+def wait_for_requests(seed: str, run: str, n: int, seconds: float = 60) -> None:
+    """Until the field has answered ``n`` requests (asked through its JSON info queryable)."""
+    import zenoh
+
+    from swarm.zsession import make_config
+
+    session = zenoh.open(make_config(connect=[seed]))
+    try:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            for reply in session.get(f"dias/{run}/field/info", timeout=1.0):
+                if (
+                    reply.ok is not None
+                    and json.loads(reply.ok.payload.to_bytes())["requests"] >= n
+                ):
+                    return
+            time.sleep(0.1)
+        raise AssertionError(f"the field of run {run} did not reach {n} requests")
+    finally:
+        session.close()
+
+
 def test_a_dead_peer_is_not_waited_for() -> None:
     """SIGKILL one robot mid-run: the others notice at once (liveliness) and finish."""
     ports = free_ports(4)
@@ -282,7 +304,7 @@ def test_a_dead_peer_is_not_waited_for() -> None:
         for i in range(3)
     ]
     try:
-        time.sleep(3.0)  # discovery, then a few iterations
+        wait_for_requests(seed, "die", 30)  # the swarm is iterating
         agents[2].kill()
         t0 = time.monotonic()
         for p in agents[:2]:
@@ -315,7 +337,7 @@ def test_a_dead_field_ends_the_run_with_a_message() -> None:
         ]
     )
     try:
-        time.sleep(3.0)
+        wait_for_requests(seed, "nofield", 20)
         assert agent.poll() is None, "the robot should still be searching"
         field.kill()
         t0 = time.monotonic()

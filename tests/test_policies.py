@@ -1,0 +1,96 @@
+"""The baselines plug into the same brain, and the oracle really is a lower bound."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from agent.oracle import greedy_split, split_sources, tour_lengths
+from agent.policy import MODES
+from agent.registry import POLICIES, make_policy
+from dias.sim import simulate
+from fieldsim import paper_trial
+
+
+@pytest.mark.parametrize("name", ["dias", "greedybo", "oracle"])
+def test_each_policy_runs_in_the_same_brain(name: str) -> None:
+    r = simulate(paper_trial("paper3", 0), policy=name, max_iters=15)
+    assert r["policy"] == name
+    assert len(r["trajectories"]) == 3
+    for traj, modes in zip(r["trajectories"], r["modes"], strict=True):
+        assert np.array(traj).shape == (16, 2)
+        assert set(modes) <= set(MODES)
+
+
+def test_registry_knows_the_baselines_and_the_oracle_needs_the_scenario() -> None:
+    assert {"dias", "greedybo", "oracle"} <= set(POLICIES)
+    assert make_policy("greedybo").name == "greedybo"
+    with pytest.raises(ValueError, match="the oracle needs the scenario"):
+        make_policy("oracle")
+    assert make_policy("oracle", paper_trial("paper3", 0)).name == "oracle"
+
+
+@pytest.mark.parametrize(("set_name", "trial"), [("paper3", 0), ("paper3", 1), ("paper5", 0)])
+def test_oracle_finds_everything_faster_than_dias(set_name: str, trial: int) -> None:
+    sc = paper_trial(set_name, trial)
+    oracle = simulate(sc, policy="oracle", max_iters=200)
+    assert oracle["all_found"] is True
+    dias = simulate(sc, policy="dias", max_iters=200)
+    assert dias["all_found"] is True
+    assert oracle["iterations"] < dias["iterations"]
+
+
+def _brute_force_longest(sources: list, starts: list) -> float:
+    """Independent reference: every assignment, every order, the smallest longest tour."""
+    best = math.inf
+    for owner in itertools.product(range(len(starts)), repeat=len(sources)):
+        longest = 0.0
+        for r, start in enumerate(starts):
+            mine = [sources[k] for k in range(len(sources)) if owner[k] == r]
+            shortest = min(
+                sum(math.dist(a, b) for a, b in itertools.pairwise([start, *order]))
+                for order in itertools.permutations(mine)
+            )
+            longest = max(longest, shortest)
+        best = min(best, longest)
+    return best
+
+
+def test_oracle_split_on_an_obvious_case() -> None:
+    starts = [(0.0, 0.0), (10.0, 0.0)]
+    sources = [(1.0, 1.0), (2.0, 1.0), (9.0, 1.0), (8.0, 1.0)]
+    split = split_sources(sources, starts)
+    assert split == [(0, 1), (2, 3)]
+    assert max(tour_lengths(split, sources, starts)) == pytest.approx(
+        _brute_force_longest(sources, starts)
+    )
+
+
+def test_oracle_split_minimises_the_longest_tour() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        starts = [tuple(p) for p in rng.uniform(0, 10, (3, 2))]
+        sources = [tuple(p) for p in rng.uniform(0, 10, (5, 2))]
+        split = split_sources(sources, starts)
+        assert sorted(k for tour in split for k in tour) == list(range(5))
+        assert max(tour_lengths(split, sources, starts)) == pytest.approx(
+            _brute_force_longest(sources, starts)
+        )
+        assert split_sources(sources, starts) == split  # every robot computes the same
+
+
+def test_greedy_split_covers_every_source_once() -> None:
+    rng = np.random.default_rng(0)
+    starts = [tuple(p) for p in rng.uniform(0, 10, (4, 2))]
+    sources = [tuple(p) for p in rng.uniform(0, 10, (12, 2))]
+    split = split_sources(sources, starts)  # beyond the exact bounds: greedy
+    assert split == greedy_split(sources, starts)
+    assert sorted(k for tour in split for k in tour) == list(range(12))
+
+
+def test_greedybo_finds_every_source_on_paper3_trial0() -> None:
+    r = simulate(paper_trial("paper3", 0), policy="greedybo", max_iters=400)
+    assert r["all_found"] is True, f"GreedyBO stopped at {r['iterations']} iterations"
