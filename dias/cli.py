@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import textwrap
 from pathlib import Path
-from typing import Any
 
 from agent.brain import FieldUnavailable
 from agent.cli_args import (
@@ -25,6 +23,7 @@ from agent.cli_args import (
     make_settings,
 )
 from agent.settings import Settings
+from dias.result import json_safe
 from dias.sim import mcap_recorder, run_name, simulate_with_log
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
@@ -110,17 +109,6 @@ def open_recording(path: Path) -> McapLog:
         raise UsageError(f"--record {path}: cannot write ({e.strerror or e})") from None
 
 
-def _finite(x: Any) -> Any:
-    """The result with NaN/inf replaced by None, so result.json is strict JSON."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
-
-
 def run(
     args: argparse.Namespace,
     scenario: Scenario,
@@ -167,7 +155,7 @@ def run(
             recording.close()
 
     written = [out / "result.json"]
-    written[0].write_text(json.dumps(_finite(result), indent=1, allow_nan=False) + "\n")
+    written[0].write_text(json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n")
     if not args.no_figure and log.iterations_run > 0:
         from dias.figures import run_figure
 

@@ -23,9 +23,9 @@ from typing import Any
 
 from agent.grid import Grid
 from agent.settings import Settings
-from dias.cli import _finite, summary
+from dias.cli import summary
 from dias.metrics import RunLog
-from dias.result import assemble_result
+from dias.result import assemble_result, json_safe
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
 from swarm.cliutil import OneLineParser, run_tool
@@ -234,7 +234,7 @@ def report(args: argparse.Namespace) -> str:
     result, log = score(rec)
     written = [out / "result.json"]
     try:
-        written[0].write_text(json.dumps(_finite(result), indent=1, allow_nan=False) + "\n")
+        written[0].write_text(json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n")
         if not args.no_figure and log.iterations_run > 0:
             from dias.figures import run_figure
 

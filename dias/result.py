@@ -6,6 +6,7 @@ live and the same run scored from its recording give the same object.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from agent.runinfo import loss_info
@@ -40,3 +41,14 @@ def assemble_result(
         "settings": settings.to_dict(),
         **log.result(scenario, max_iters),
     }
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` with NaN and infinities replaced by None, so that it dumps as strict JSON."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
