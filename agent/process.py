@@ -19,6 +19,7 @@ import asyncio
 import contextlib
 import signal
 import sys
+import textwrap
 import time
 from collections.abc import Callable
 
@@ -57,9 +58,12 @@ class RunFailed(RuntimeError):
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog=PROG,
-        description="Run one robot of a DIAS swarm as its own process over Zenoh. Start one "
-        "dias-fieldsim and one dias-agent per robot id (0..N-1) with the same --run, scenario "
-        "and seed; deploy/local.sh does all of it on one machine.",
+        description=textwrap.fill(
+            "Run one robot of a DIAS swarm as its own process over Zenoh. Start one "
+            "dias-fieldsim and one dias-agent per robot id (0..N-1) with the same --run, "
+            "scenario and seed; deploy/local.sh does all of it on one machine.",
+            78,
+        ),
         epilog="example: dias-agent --id 2 --run demo --set paper3 --trial 0 "
         "--listen tcp/127.0.0.1:7449 --connect tcp/127.0.0.1:7447\n\n" + SETTING_NAMES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
