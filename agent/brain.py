@@ -9,7 +9,8 @@ One iteration, in lockstep with the peers (each phase has a deadline):
 
 1. ``measure``  take a sample at the current position (the field answers);
 2. ``state``    exchange positions, compute the Voronoi cell and neighbours;
-3. ``samples``  hand own samples lying in a peer's cell to that peer, once;
+3. ``samples``  hand own samples lying in a peer's cell to that peer, once (or, for a
+                policy with ``share_samples = "all"``, every own sample to every peer);
 4. estimate     fit the GP and predict mean and spread on the grid;
 5. ``consensus`` t_c rounds of neighbour averaging of the policy's vector;
 6. decide       the policy's hybrid controller, then one control step;
@@ -64,12 +65,21 @@ class SampleSet:
     values: list[float] = field(default_factory=list)
     own: list[int] = field(default_factory=list)  # indices of own samples
     sent: dict[int, set[int]] = field(default_factory=dict)  # peer -> own indices sent
+    keys: list[tuple[int, int, int]] = field(default_factory=list)  # (t, robot, k) measured
 
-    def add(self, point: np.ndarray, value: float, own: bool) -> None:
+    def add(
+        self, point: np.ndarray, value: float, own: bool, key: tuple[int, int, int] = (0, 0, 0)
+    ) -> None:
+        """``key`` (iteration, robot, index within the message) orders shared data canonically."""
         if own:
             self.own.append(len(self.values))
         self.points.append((float(point[0]), float(point[1])))
         self.values.append(float(value))
+        self.keys.append(key)
+
+    def canonical(self) -> np.ndarray:
+        """Sample indices by key: the same order on every robot holding the same samples."""
+        return np.array(sorted(range(len(self.keys)), key=self.keys.__getitem__), dtype=int)
 
     @property
     def X(self) -> np.ndarray:
@@ -140,7 +150,7 @@ class Brain:
         self.clock = _Clock()
         value = await self.take_sample(t)
         with self.clock:
-            self.samples.add(self.position, value, own=True)
+            self.samples.add(self.position, value, own=True, key=(t, self.id, 0))
         await self.update_voronoi(t)
         await self.hand_off_samples(t)
         with self.clock:
@@ -195,10 +205,27 @@ class Brain:
             self.cell = self.labels == self.id
             self.neighbours = neighbours(self.grid, self.labels, self.id)
 
+    @property
+    def shares_all(self) -> bool:
+        """Whether the policy wants centralised data (every sample to every peer)."""
+        return getattr(self.policy, "share_samples", "cell") == "all"
+
     async def hand_off_samples(self, t: int) -> None:
-        """Send each own sample lying in a peer's cell to that peer, once; take theirs."""
+        """Send each own sample lying in a peer's cell to that peer, once; take theirs.
+
+        A policy with ``share_samples = "all"`` (a centralised baseline) instead gets
+        every own sample sent to every peer, once, so all robots hold the same data.
+        """
         peers = sorted(set(self.positions) - {self.id})
         if not peers:
+            return
+        if self.shares_all:
+            outgoing = {}
+            for j in peers:
+                sent = self.samples.sent.setdefault(j, set())
+                outgoing[j] = [i for i in self.samples.own if i not in sent]
+                sent.update(outgoing[j])
+            await self._exchange_samples(t, peers, outgoing)
             return
         with self.clock:
             ids = sorted(self.positions)
@@ -212,6 +239,9 @@ class Brain:
                 idx = [int(i) for i in own[owner == j] if int(i) not in sent]
                 sent.update(idx)
                 outgoing[j] = idx
+        await self._exchange_samples(t, peers, outgoing)
+
+    async def _exchange_samples(self, t: int, peers: list[int], outgoing: dict) -> None:
         for j in peers:
             idx = outgoing[j]
             await self.transport.publish(
@@ -229,8 +259,9 @@ class Brain:
         got = await self.transport.collect("samples", t, 0, peers, self.settings.timeout)
         with self.clock:
             for msg in got.values():
-                for p, v in zip(msg.body["points"], msg.body["values"], strict=True):
-                    self.samples.add(np.asarray(p), v, own=False)
+                body = msg.body
+                for k, (p, v) in enumerate(zip(body["points"], body["values"], strict=True)):
+                    self.samples.add(np.asarray(p), v, own=False, key=(msg.t, msg.sender, k))
 
     def estimate(self) -> None:
         """Fit the GP to the data set and predict mean and spread on the grid.
@@ -241,10 +272,17 @@ class Brain:
         makes its decisions; farther regions relax towards the prior, which the
         EID then treats as unexplored.  The cap is above what a paper trial
         reaches (about 160 samples), so those runs use the exact GP.
+
+        With shared data (``shares_all``, the centralised baselines) every sample is
+        fitted, in canonical order, so every robot fits the same GP as the authors'
+        central one did; dropping old samples there made DoSS markedly slower.
         """
         X, y = self.samples.X, self.samples.y
         cap = self.settings.gp.max_samples
-        if 0 < cap < len(y):
+        if self.shares_all:
+            order = self.samples.canonical()
+            X, y = X[order], y[order]
+        elif 0 < cap < len(y):
             d2 = np.sum((X - self.position) ** 2, axis=1)
             keep = np.sort(np.argsort(d2, kind="stable")[:cap])
             X, y = X[keep], y[keep]

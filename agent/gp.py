@@ -68,9 +68,11 @@ def make_kernel(s: GPSettings) -> Kernel:
 class GaussianProcess:
     """A GP regressor on 2-D points with warm-started marginal-likelihood fits."""
 
-    def __init__(self, settings: GPSettings | None = None) -> None:
+    def __init__(self, settings: GPSettings | None = None, kernel: Kernel | None = None) -> None:
+        """``kernel`` replaces the paper's; one with only fixed hyperparameters is never
+        optimised (a baseline's untrained GP), and ``_nlml`` is then never called."""
         self.settings = settings or GPSettings()
-        self.kernel: Kernel = make_kernel(self.settings)
+        self.kernel: Kernel = make_kernel(self.settings) if kernel is None else kernel
         self._fits = 0
         self.X = np.empty((0, 2))
         self.y = np.empty(0)
@@ -124,7 +126,7 @@ class GaussianProcess:
         """Fit hyperparameters to (X, y) starting from the previous optimum, then factorise."""
         self.X = np.asarray(X, dtype=float).reshape(-1, 2)
         self.y = np.asarray(y, dtype=float).ravel()
-        if len(self.y) >= 2:
+        if len(self.y) >= 2 and self.kernel.n_dims > 0:
             self._sqdist = cdist(self.X, self.X, "sqeuclidean")
             starts = [self.kernel.theta]
             if self._fits % self.settings.restart_every == 0:

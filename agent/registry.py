@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from agent.dias import DiasPolicy
+from agent.doss import DossPolicy
 from agent.greedybo import GreedyBOPolicy
 from agent.oracle import OraclePolicy
 from agent.policy import Policy
@@ -27,6 +28,7 @@ def _oracle(scenario: Scenario | None = None) -> OraclePolicy:
 POLICIES: dict[str, Callable[..., Policy]] = {
     "dias": lambda scenario=None: DiasPolicy(),
     "greedybo": lambda scenario=None: GreedyBOPolicy(),
+    "doss": lambda scenario=None: DossPolicy(),
     "oracle": _oracle,
 }
 

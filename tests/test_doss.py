@@ -1,0 +1,79 @@
+"""DoSS: shared data gives every robot the same GP and the same targets."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from sklearn.gaussian_process import GaussianProcessRegressor
+
+from agent.doss import (
+    DossPolicy,
+    StandardisedGP,
+    minmax_assignment,
+    suppressed_top,
+    untrained_kernel,
+)
+from dias.sim import simulate
+from fieldsim import paper_trial
+
+
+def test_every_robot_draws_the_same_targets() -> None:
+    policies: list[DossPolicy] = []
+
+    def factory() -> DossPolicy:
+        policies.append(DossPolicy())
+        return policies[-1]
+
+    r = simulate(paper_trial("paper3", 0), policy=factory, max_iters=60)
+    assert r["policy"] == "doss"
+    histories = [p.history for p in policies]
+    assert len(histories) == 3 and len(histories[0]) >= 2
+    assert all(h == histories[0] for h in histories)
+    for _, targets in histories[0]:
+        assert len({tuple(p) for p in targets.values()}) == 3  # one distinct target each
+    assert all(set(m) == {"seeking"} for m in r["modes"])
+
+
+def test_fixed_gp_matches_scikit_learn_on_standardised_targets() -> None:
+    rng = np.random.default_rng(1)
+    X = rng.uniform(0, 10, (40, 2))
+    y = 0.2 * np.exp(-np.sum((X - 5) ** 2, axis=1)) + 0.01 * rng.standard_normal(40)
+    P = rng.uniform(0, 10, (200, 2))
+    gp = StandardisedGP().fit(X, y)
+    mean, sd = gp.predict(P, return_std=True)
+    mu_s, var_s = gp.standardise(mean, sd)
+    ys = (y - y.mean()) / y.std()
+    ref = GaussianProcessRegressor(kernel=untrained_kernel(), optimizer=None).fit(X, ys)
+    ref_mu, ref_sd = ref.predict(P, return_std=True)
+    np.testing.assert_allclose(mu_s, ref_mu, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(var_s, ref_sd**2, rtol=1e-8, atol=1e-10)
+    assert gp.kernel.get_params()["k1__k2__length_scale"] == 0.6931  # never optimised
+    flat = StandardisedGP().fit(X[:3], np.full(3, 0.1))  # std 0 -> 1: targets all zero
+    assert flat.y_std == 1.0
+    np.testing.assert_allclose(flat.predict(P), 0.1)
+
+
+def test_minmax_assignment_matches_brute_force_and_suppression_spaces_picks() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        robots, targets = rng.uniform(0, 10, (4, 2)), rng.uniform(0, 10, (4, 2))
+        p = minmax_assignment(robots, targets)
+        brute = min(
+            max(np.hypot(*(robots[i] - targets[q[i]])) for i in range(4))
+            for q in itertools.permutations(range(4))
+        )
+        assert sorted(p) == [0, 1, 2, 3]
+        assert max(np.hypot(*(robots[i] - targets[p[i]])) for i in range(4)) == brute
+    score = rng.uniform(size=50 * 50)
+    picks = suppressed_top(50, score, 3)
+    assert picks[0] == int(np.argmax(score))
+    for a, b in itertools.combinations(picks, 2):
+        assert max(abs(a // 50 - b // 50), abs(a % 50 - b % 50)) > 5
+
+
+def test_doss_finds_all_sources_on_paper3_trial0() -> None:
+    """The authors recorded 110 +- 25 iterations for DoSS on paper3; this trial took 161."""
+    r = simulate(paper_trial("paper3", 0), policy="doss", max_iters=400)
+    assert r["all_found"], [s["found_at"] for s in r["sources"]]
+    assert len(r["trajectories"]) == 3
