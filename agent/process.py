@@ -98,6 +98,12 @@ async def wait_for(
     return True
 
 
+def id_in_use(session, run: str, robot: int) -> bool:
+    """Whether a live process already holds robot ``robot``'s token (a blocking query)."""
+    replies = session.liveliness().get(keys.alive(run, robot), timeout=1.0)
+    return any(r.ok is not None for r in replies)
+
+
 async def wait_for_swarm(transport: ZenohTransport, timeout: float) -> None:
     """Until every robot 0..N-1 and the field hold liveliness tokens, or fail after timeout."""
     want = frozenset(range(transport.n_robots))
@@ -139,13 +145,12 @@ async def run_robot(args: argparse.Namespace) -> int:
     transport = ZenohTransport(session, args.run, args.id, n, loss=loss, bounds=scenario.map)
     try:
         transport.start()
-        # a robot already holding our id shows in the liveliness history once connected
+        # A robot already holding our id shows in the liveliness history; once the field
+        # is seen we are connected, and a liveliness query then reaches every live peer.
         await wait_for(
-            transport,
-            lambda: transport.field_alive or transport.id_taken,
-            min(2.0, args.start_timeout),
+            transport, lambda: transport.field_alive or transport.id_taken, args.start_timeout
         )
-        if transport.id_taken:
+        if transport.id_taken or await asyncio.to_thread(id_in_use, session, args.run, args.id):
             raise UsageError(f"robot id {args.id} is already running in run {args.run!r}")
         transport.announce()
         log(f"waiting for {n} robots and the field of run {args.run!r}")

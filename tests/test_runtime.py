@@ -136,6 +136,8 @@ def test_duplicate_and_out_of_range_ids(tmp_path) -> None:
                 f"tcp/127.0.0.1:{b}",
                 "--connect",
                 seed,
+                "--start-timeout",
+                "10",
                 "--quiet",
             ],
             capture_output=True,
