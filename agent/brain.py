@@ -132,11 +132,6 @@ class Brain:
         """Current position in metres."""
         return self.grid.from_unit(self.state[:2])
 
-    def in_cell(self, point: np.ndarray) -> bool:
-        """Whether ``point`` (metres) is closer to this robot than to any known peer."""
-        d = {i: float(np.sum((p - point) ** 2)) for i, p in self.positions.items()}
-        return min(d, key=lambda i: (d[i], i)) == self.id
-
     # -- Algorithm 1 -------------------------------------------------------------
     async def run(self, max_iters: int) -> int:
         """Iterate until the supervisor says every source is found or ``max_iters``; returns t."""

@@ -59,14 +59,6 @@ class Grid:
         """Unit-square coordinates to map coordinates (metres)."""
         return np.asarray(u, dtype=float) * self.extent + self.origin
 
-    def contains(self, p: np.ndarray) -> bool:
-        (x0, x1), (y0, y1) = self.bounds
-        return bool(x0 <= p[0] <= x1 and y0 <= p[1] <= y1)
-
-    def clip(self, p: np.ndarray) -> np.ndarray:
-        lo = self.origin
-        return np.minimum(np.maximum(np.asarray(p, dtype=float), lo), lo + self.extent)
-
     def as_image(self, values: np.ndarray) -> np.ndarray:
         """Grid values (n,) as a (size, size) image indexed [iy, ix]."""
         return np.asarray(values).reshape(self.size, self.size)

@@ -32,6 +32,9 @@ class Policy(Protocol):
     """A robot's decision rule, driven by :class:`agent.brain.Brain` once per iteration."""
 
     name: str
+    share_samples: str
+    """``"cell"`` (DIAS: own samples go to the peer whose cell holds them) or ``"all"``
+    (centralised baselines: every sample to every peer); the brain reads it, default cell."""
 
     def attach(self, brain: Brain) -> None:
         """Build per-robot state (controllers, counters) once, before the first iteration."""

@@ -31,7 +31,7 @@ from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.result import json_safe
 from fieldsim import PAPER_SETS, Scenario, ScenarioError, n_trials, paper_trial
 from fieldsim.paper import authors_results
-from swarm.cliutil import OneLineParser, UsageError, run_tool
+from swarm.cliutil import OneLineParser, UsageError, make_out_dir, run_tool
 
 PROG = "dias-bench"
 TRIALS_FILE = "trials.jsonl"
@@ -350,17 +350,6 @@ def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ..
     return tasks, max_iters, tuple(algorithms)
 
 
-def out_dir(path: Path) -> Path:
-    """The output directory, created now so that a bad --out fails before any run."""
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--out {path} exists and is not a directory")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"--out {path}: cannot create ({e.strerror or e})") from None
-    return path
-
-
 # ---------------------------------------------------------------- the record file
 
 
@@ -671,7 +660,7 @@ def table_md(
 def bench(args: argparse.Namespace, command: str) -> int | str:
     """Run what is missing, then write table.md and fig2.png from every matching record."""
     tasks, max_iters, algorithms = make_tasks(args)
-    out = out_dir(args.out)
+    out = make_out_dir(args.out)
     path = out / TRIALS_FILE
     have, bad = read_records(path)
     if bad:

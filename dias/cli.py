@@ -9,7 +9,6 @@ line on stderr so that scripts and CI logs can show it as is.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import textwrap
 from pathlib import Path
@@ -23,11 +22,11 @@ from agent.cli_args import (
     make_settings,
 )
 from agent.settings import Settings
-from dias.result import json_safe
+from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
-from swarm.cliutil import run_tool
+from swarm.cliutil import make_out_dir, run_tool
 from swarm.loss import LossModel
 from swarm.mcaplog import McapLog
 
@@ -88,14 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def out_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
     """The output directory, created now so that a bad --out fails before the run."""
-    path = args.out or Path("runs") / f"{scenario.name.replace('/', '-')}-s{args.seed}"
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--out {path} exists and is not a directory")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"--out {path}: cannot create ({e.strerror or e})") from None
-    return path
+    return make_out_dir(
+        args.out or Path("runs") / f"{scenario.name.replace('/', '-')}-s{args.seed}"
+    )
 
 
 def open_recording(path: Path) -> McapLog:
@@ -154,14 +148,7 @@ def run(
         if recording is not None:
             recording.close()
 
-    written = [out / "result.json"]
-    written[0].write_text(json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n")
-    if not args.no_figure and log.iterations_run > 0:
-        from dias.figures import run_figure
-
-        written.append(out / "run.png")
-        mean = log.stitched_mean(log.iterations_run - 1)
-        run_figure(result, scenario, mean, log.grid, written[-1])
+    written = write_outputs(result, log, scenario, out, figure=not args.no_figure)
     if recording is not None:
         written.append(recording.path)
     return summary(result, scenario, written)

@@ -14,7 +14,6 @@ MCAP, or a recording without the run events); every error is one line on stderr.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections import Counter
 from dataclasses import dataclass, field
@@ -25,10 +24,10 @@ from agent.grid import Grid
 from agent.settings import Settings
 from dias.cli import summary
 from dias.metrics import RunLog
-from dias.result import assemble_result, json_safe
+from dias.result import assemble_result, write_outputs
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
-from swarm.cliutil import OneLineParser, run_tool
+from swarm.cliutil import OneLineParser, make_out_dir, run_tool
 from swarm.codec import decode
 from swarm.loss import LossModel
 from swarm.mcaplog import MSGPACK, McapError, read_mcap
@@ -221,26 +220,13 @@ def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
 def report(args: argparse.Namespace) -> str:
     """Read, score, write; returns the summary line."""
     rec = load_recording(args.recording)
-    out = args.out if args.out is not None else args.recording.parent
-    if out.exists() and not out.is_dir():
-        raise ReportError(f"--out {out} exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ReportError(f"--out {out}: cannot create ({e.strerror or e})") from None
+    out = make_out_dir(args.out if args.out is not None else args.recording.parent)
     if not args.quiet:
         for note in rec.notes:
             print(f"{PROG}: note: {note}", file=sys.stderr)
     result, log = score(rec)
-    written = [out / "result.json"]
     try:
-        written[0].write_text(json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n")
-        if not args.no_figure and log.iterations_run > 0:
-            from dias.figures import run_figure
-
-            written.append(out / "run.png")
-            mean = log.stitched_mean(log.iterations_run - 1)
-            run_figure(result, rec.scenario, mean, log.grid, written[-1])
+        written = write_outputs(result, log, rec.scenario, out, figure=not args.no_figure)
     except OSError as e:
         raise ReportError(f"--out {out}: cannot write ({e.strerror or e})") from None
     line = summary(result, rec.scenario, written)

@@ -6,7 +6,9 @@ live and the same run scored from its recording give the same object.
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 from agent.runinfo import loss_info
@@ -52,3 +54,18 @@ def json_safe(x: Any) -> Any:
     if isinstance(x, (list, tuple)):
         return [json_safe(v) for v in x]
     return x
+
+
+def write_outputs(
+    result: dict[str, Any], log: RunLog, scenario: Scenario, out: Path, figure: bool = True
+) -> list[Path]:
+    """``out/result.json`` and, unless ``figure`` is off, ``out/run.png``; the paths written."""
+    written = [out / "result.json"]
+    written[0].write_text(json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n")
+    if figure and log.iterations_run > 0:
+        from dias.figures import run_figure  # matplotlib only when a figure is wanted
+
+        written.append(out / "run.png")
+        mean = log.stitched_mean(log.iterations_run - 1)
+        run_figure(result, scenario, mean, log.grid, written[-1])
+    return written

@@ -10,7 +10,6 @@ BLAS is pinned to one thread so that the linear algebra is reproducible too.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import re
 import time
 from collections.abc import Callable
@@ -39,7 +38,7 @@ def effective_scenario(scenario: Scenario, settings: Settings) -> Scenario:
     """The scenario with the settings' found radius d, when one is set."""
     if settings.found_radius is None:
         return scenario
-    return dataclasses.replace(scenario, found_radius=settings.found_radius)
+    return scenario.with_found_radius(settings.found_radius)
 
 
 async def run_swarm(

@@ -12,6 +12,7 @@ errors) because a silently wrong scenario wastes a whole batch of runs.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import numbers
@@ -209,6 +210,10 @@ class Scenario:
             self.robot_starts[:n],
             self.name,
         )
+
+    def with_found_radius(self, d: float) -> Scenario:
+        """Same scenario with found radius ``d`` (validated like any scenario)."""
+        return dataclasses.replace(self, found_radius=d)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON file format (plain lists/floats), ready for ``json.dump``."""

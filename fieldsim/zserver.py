@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import dataclasses
 import json
 import signal
 import sys
@@ -24,7 +23,6 @@ import zenoh
 
 from fieldsim.cli_args import (
     OneLineParser,
-    UsageError,
     add_scenario_arguments,
     load_scenario,
 )
@@ -153,9 +151,7 @@ class FieldServer:
 async def serve(args: argparse.Namespace) -> int:
     scenario = load_scenario(args)
     if args.found_radius is not None:
-        if not args.found_radius > 0:
-            raise UsageError(f"--found-radius must be > 0, got {args.found_radius}")
-        scenario = dataclasses.replace(scenario, found_radius=args.found_radius)
+        scenario = scenario.with_found_radius(args.found_radius)
     keys.check_run_name(args.run)
     config = config_from_args(args)
     loop = asyncio.get_running_loop()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import NoReturn
 
 
@@ -54,3 +55,14 @@ def run_tool(
         print(out)
         return 0
     return out
+
+
+def make_out_dir(path: Path, option: str = "--out") -> Path:
+    """Create an output directory now, so that a bad one fails before any work."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {path} exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{option} {path}: cannot create ({e.strerror or e})") from None
+    return path
