@@ -5,15 +5,9 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from sklearn.gaussian_process import GaussianProcessRegressor
 
-from agent.doss import (
-    DossPolicy,
-    StandardisedGP,
-    minmax_assignment,
-    suppressed_top,
-    untrained_kernel,
-)
+from agent.doss import DossPolicy, suppressed_top
+from agent.held_targets import minmax_assignment
 from dias.sim import simulate
 from fieldsim import paper_trial
 
@@ -35,25 +29,6 @@ def test_every_robot_draws_the_same_targets() -> None:
     assert all(set(m) == {"seeking"} for m in r["modes"])
 
 
-def test_fixed_gp_matches_scikit_learn_on_standardised_targets() -> None:
-    rng = np.random.default_rng(1)
-    X = rng.uniform(0, 10, (40, 2))
-    y = 0.2 * np.exp(-np.sum((X - 5) ** 2, axis=1)) + 0.01 * rng.standard_normal(40)
-    P = rng.uniform(0, 10, (200, 2))
-    gp = StandardisedGP().fit(X, y)
-    mean, sd = gp.predict(P, return_std=True)
-    mu_s, var_s = gp.standardise(mean, sd)
-    ys = (y - y.mean()) / y.std()
-    ref = GaussianProcessRegressor(kernel=untrained_kernel(), optimizer=None).fit(X, ys)
-    ref_mu, ref_sd = ref.predict(P, return_std=True)
-    np.testing.assert_allclose(mu_s, ref_mu, rtol=1e-8, atol=1e-10)
-    np.testing.assert_allclose(var_s, ref_sd**2, rtol=1e-8, atol=1e-10)
-    assert gp.kernel.get_params()["k1__k2__length_scale"] == 0.6931  # never optimised
-    flat = StandardisedGP().fit(X[:3], np.full(3, 0.1))  # std 0 -> 1: targets all zero
-    assert flat.y_std == 1.0
-    np.testing.assert_allclose(flat.predict(P), 0.1)
-
-
 def test_minmax_assignment_matches_brute_force_and_suppression_spaces_picks() -> None:
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -73,7 +48,7 @@ def test_minmax_assignment_matches_brute_force_and_suppression_spaces_picks() ->
 
 
 def test_doss_finds_all_sources_on_paper3_trial0() -> None:
-    """The authors recorded 110 +- 25 iterations for DoSS on paper3; this trial took 161."""
+    """The authors recorded 110 +- 25 iterations for DoSS on paper3; this trial took 131."""
     r = simulate(paper_trial("paper3", 0), policy="doss", max_iters=400)
     assert r["all_found"], [s["found_at"] for s in r["sources"]]
     assert len(r["trajectories"]) == 3

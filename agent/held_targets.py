@@ -1,0 +1,100 @@
+"""The loop the authors' centralised baselines share: team targets held until all arrive.
+
+DoSS and GMES, as the DIAS authors ran them, differ only in how they draw a
+batch of target points.  Every robot shares all its samples, so all hold the
+same data and fit the same untrained GP (:mod:`agent.untrained_gp`); each
+computes the same batch, assigns it to the robots by the permutation with the
+shortest longest trip, and keeps it until every robot is within
+``reach_radius`` of its own.  Since every robot decides from the same data and
+positions, they agree without extra messages.  Robots fly to their targets by
+the same MPC as DIAS, always in mode ``seeking`` (under the authors' found rule
+a robot declares a source it passes within d).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from agent.mpc import SeekingMPC
+from agent.policy import Decision
+from agent.untrained_gp import UntrainedGP
+
+if TYPE_CHECKING:
+    from agent.brain import Brain
+
+
+def minmax_assignment(robots: np.ndarray, targets: np.ndarray) -> tuple[int, ...]:
+    """The permutation ``p`` (robot i -> target p[i]) minimising the longest robot-target
+    distance, by brute force; ties go to the first permutation in lexicographic order."""
+    d = np.hypot(*(robots[:, None, :] - targets[None, :, :]).transpose(2, 0, 1))
+    n = len(robots)
+    best, best_cost = tuple(range(n)), np.inf
+    for p in itertools.permutations(range(len(targets)), n):
+        cost = max(d[i, p[i]] for i in range(n))
+        if cost < best_cost:
+            best, best_cost = p, cost
+    return best
+
+
+class HeldTargets:
+    """Base of the shared-data baselines; a subclass supplies :meth:`points`."""
+
+    name = "held-targets"
+    share_samples = "all"  # the brain sends every sample to every peer
+
+    def __init__(
+        self, beta0: float, beta_decay: float, beta_min: float, reach_radius: float = 0.5
+    ) -> None:
+        """UCB coefficient beta(t) = max(beta_min, beta0 - beta_decay t)."""
+        self.beta0 = beta0
+        self.beta_decay = beta_decay
+        self.beta_min = beta_min
+        self.reach_radius = reach_radius
+
+    def attach(self, brain: Brain) -> None:
+        s = brain.settings
+        brain.gp = UntrainedGP(s.gp)
+        self.mpc = SeekingMPC(brain.dynamics, horizon=s.mpc_horizon, r=s.mpc_r)
+        self.targets: dict[int, np.ndarray] = {}
+        self.history: list[tuple[int, dict[int, tuple[float, float]]]] = []  # (t, targets)
+
+    def local_coefficients(self, brain: Brain, t: int) -> None:
+        return None  # no gossip: the shared data already gives every robot the same view
+
+    def beta(self, t: int) -> float:
+        return max(self.beta_min, self.beta0 - self.beta_decay * t)
+
+    def points(self, brain: Brain, t: int, n: int) -> np.ndarray:
+        """``n`` target points (n x 2, metres) for the team; the same on every robot."""
+        raise NotImplementedError
+
+    def arrived(self, brain: Brain) -> bool:
+        """Whether every live robot is within ``reach_radius`` of its current target."""
+        if set(self.targets) != set(brain.positions):
+            return True
+        return all(
+            np.hypot(*(brain.positions[j] - self.targets[j])) < self.reach_radius
+            for j in brain.positions
+        )
+
+    def draw_targets(self, brain: Brain, t: int) -> dict[int, np.ndarray]:
+        """A new batch, min-max assigned to the live robots."""
+        ids = sorted(brain.positions)
+        pts = self.points(brain, t, len(ids))
+        robots = np.array([brain.positions[j] for j in ids])
+        perm = minmax_assignment(robots, pts)
+        return {j: np.array(pts[perm[i]], dtype=float) for i, j in enumerate(ids)}
+
+    def decide(self, brain: Brain, t: int, averaged: np.ndarray | None) -> Decision:
+        if self.arrived(brain):
+            self.targets = self.draw_targets(brain, t)
+            self.history.append((t, {j: tuple(map(float, p)) for j, p in self.targets.items()}))
+        target = self.targets[brain.id]
+        u = self.mpc(brain.state, brain.grid.to_unit(target))
+        return Decision("seeking", u, target)
+
+    def after_move(self, brain: Brain, t: int, decision: Decision) -> None:
+        pass
