@@ -2,15 +2,21 @@
 
 A factory takes the scenario, or None when the caller has none (a robot process
 sees the field only through messages); only the oracle needs it.
+
+Other installed packages add policies under the ``dias.policies`` entry-point
+group (``docs/plugins.md``); every command then offers them by name.  A
+plug-in is imported only when it is asked for, and cannot shadow a built-in.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from typing import TYPE_CHECKING
 
 from agent.dias import DiasPolicy
 from agent.doss import DossPolicy
+from agent.gmes import GmesPolicy, GmesSeeker
 from agent.greedybo import GreedyBOPolicy
 from agent.oracle import OraclePolicy
 from agent.policy import Policy
@@ -25,12 +31,28 @@ def _oracle(scenario: Scenario | None = None) -> OraclePolicy:
     return OraclePolicy([s.position for s in scenario.sources], scenario.robot_starts)
 
 
-POLICIES: dict[str, Callable[..., Policy]] = {
+ENTRY_POINT_GROUP = "dias.policies"
+
+BUILTIN: dict[str, Callable[..., Policy]] = {
     "dias": lambda scenario=None: DiasPolicy(),
+    "dias_gmes": lambda scenario=None: DiasPolicy(seeker=GmesSeeker()),
     "greedybo": lambda scenario=None: GreedyBOPolicy(),
     "doss": lambda scenario=None: DossPolicy(),
+    "gmes": lambda scenario=None: GmesPolicy(),
     "oracle": _oracle,
 }
+
+
+def installed_plugins() -> dict[str, Callable[..., Policy]]:
+    """Factories that installed packages declare under ``dias.policies``, loaded lazily."""
+    found: dict[str, Callable[..., Policy]] = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name not in BUILTIN:
+            found[ep.name] = lambda scenario=None, ep=ep: ep.load()(scenario)
+    return found
+
+
+POLICIES: dict[str, Callable[..., Policy]] = {**BUILTIN, **installed_plugins()}
 
 
 def make_policy(name: str, scenario: Scenario | None = None) -> Policy:

@@ -15,7 +15,7 @@ from dias.sim import simulate
 from fieldsim import paper_trial
 
 
-@pytest.mark.parametrize("name", ["dias", "greedybo", "oracle"])
+@pytest.mark.parametrize("name", sorted(POLICIES))
 def test_each_policy_runs_in_the_same_brain(name: str) -> None:
     r = simulate(paper_trial("paper3", 0), policy=name, max_iters=15)
     assert r["policy"] == name
@@ -26,7 +26,7 @@ def test_each_policy_runs_in_the_same_brain(name: str) -> None:
 
 
 def test_registry_knows_the_baselines_and_the_oracle_needs_the_scenario() -> None:
-    assert {"dias", "greedybo", "oracle"} <= set(POLICIES)
+    assert set(POLICIES) == {"dias", "dias_gmes", "doss", "gmes", "greedybo", "oracle"}
     assert make_policy("greedybo").name == "greedybo"
     with pytest.raises(ValueError, match="the oracle needs the scenario"):
         make_policy("oracle")
