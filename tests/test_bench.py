@@ -50,6 +50,27 @@ def _no_runs(monkeypatch: pytest.MonkeyPatch) -> list:
     return calls
 
 
+def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path) -> None:
+    """``--quick`` end to end: 6 algorithms x 3 sets x 3 trials, the table and the figure."""
+    from agent.registry import POLICIES
+
+    out = tmp_path / "q"
+    assert main(["--quick", "--quiet", "--jobs", "2", "--out", str(out)]) == 0
+    records = [json.loads(line) for line in _lines(out / "trials.jsonl")]
+    assert {(r["algorithm"], r["set"]) for r in records} == {
+        (a, s) for a in POLICIES for s in ("paper3", "paper5", "paper7")
+    }
+    assert len(records) == 3 * 3 * len(POLICIES)
+    assert all(1 <= r["iterations"] <= 300 for r in records)
+    oracle = [r for r in records if r["algorithm"] == "oracle"]
+    assert all(r["all_found"] for r in oracle)
+    table = (out / "table.md").read_text()
+    for name in POLICIES:
+        assert f"| {name} |" in table
+    assert "171.6 ± 77.0" in table  # the authors' GMES on 3 sources, side by side
+    assert (out / "fig2.png").read_bytes()[:8] == PNG
+
+
 def test_short_benchmark_writes_records_table_and_figure_then_resumes(
     tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:
