@@ -84,6 +84,25 @@ def test_processes_match_in_process_swarm_exactly(local_run) -> None:
     assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_shared_data_baseline_matches_in_process_swarm_exactly(tmp_path) -> None:
+    """GMES: every sample to every peer, seeded random draws, held targets; same bits."""
+    out = tmp_path / "gmes"
+    args = ["--set", "paper3", "--trial", "0", "--policy", "gmes", "--max-iters", "25"]
+    proc = subprocess.run(
+        ["bash", str(LOCAL_SH), *args, "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=ENV,
+    )
+    assert proc.returncode == 0, proc.stderr
+    zenoh = json.loads((out / "result.json").read_text())
+    sim = simulate(paper_trial("paper3", 0), policy="gmes", max_iters=25)
+    assert zenoh["iterations"] == sim["iterations"] == 25
+    for key in ("trajectories", "modes", "targets", "sources", "wrmse"):
+        assert zenoh[key] == sim[key], key
+
+
 def test_recording_holds_every_published_message(local_run) -> None:
     out, _ = local_run
     counts: Counter[str] = Counter()
