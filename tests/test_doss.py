@@ -6,27 +6,10 @@ import itertools
 
 import numpy as np
 
-from agent.doss import DossPolicy, suppressed_top
+from agent.doss import suppressed_top
 from agent.held_targets import minmax_assignment
 from dias.sim import simulate
 from fieldsim import paper_trial
-
-
-def test_every_robot_draws_the_same_targets() -> None:
-    policies: list[DossPolicy] = []
-
-    def factory() -> DossPolicy:
-        policies.append(DossPolicy())
-        return policies[-1]
-
-    r = simulate(paper_trial("paper3", 0), policy=factory, max_iters=60)
-    assert r["policy"] == "doss"
-    histories = [p.history for p in policies]
-    assert len(histories) == 3 and len(histories[0]) >= 2
-    assert all(h == histories[0] for h in histories)
-    for _, targets in histories[0]:
-        assert len({tuple(p) for p in targets.values()}) == 3  # one distinct target each
-    assert all(set(m) == {"seeking"} for m in r["modes"])
 
 
 def test_minmax_assignment_matches_brute_force_and_suppression_spaces_picks() -> None:

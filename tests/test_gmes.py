@@ -7,7 +7,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
 from agent.dias import DiasPolicy
-from agent.gmes import GmesPolicy, GmesSeeker, GmesSettings, Information, adam_ascent, batch_search
+from agent.gmes import GmesSeeker, GmesSettings, Information, adam_ascent, batch_search
 from agent.untrained_gp import GPYTORCH_NOISE, SOFTPLUS_0, UntrainedGP
 from dias.sim import simulate
 from fieldsim import paper_trial
@@ -70,19 +70,6 @@ def test_batch_is_a_pure_function_of_the_seeded_draws() -> None:
     x_star, batch = runs[0]
     assert batch.shape == (3, 2) and np.all((batch >= 0) & (batch <= 10))
     assert min(np.hypot(*(batch - x_star).T)) < 0.5  # one point climbs to x*
-
-
-def test_every_gmes_robot_draws_the_same_targets() -> None:
-    policies: list[GmesPolicy] = []
-
-    def factory() -> GmesPolicy:
-        policies.append(GmesPolicy())
-        return policies[-1]
-
-    r = simulate(paper_trial("paper3", 0), policy=factory, max_iters=40)
-    assert r["policy"] == "gmes"
-    assert all(p.history == policies[0].history for p in policies)
-    assert len(policies[0].history) >= 2
 
 
 def test_dias_with_gmes_is_dias_with_another_seeker() -> None:

@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from agent.doss import DossPolicy
+from agent.gmes import GmesPolicy
 from agent.oracle import greedy_split, split_sources, tour_lengths
 from agent.policy import MODES
 from agent.registry import POLICIES, make_policy
@@ -23,6 +25,24 @@ def test_each_policy_runs_in_the_same_brain(name: str) -> None:
     for traj, modes in zip(r["trajectories"], r["modes"], strict=True):
         assert np.array(traj).shape == (16, 2)
         assert set(modes) <= set(MODES)
+
+
+@pytest.mark.parametrize("cls", [DossPolicy, GmesPolicy])
+def test_shared_data_baselines_draw_the_same_targets_on_every_robot(cls) -> None:
+    policies: list = []
+
+    def factory():
+        policies.append(cls())
+        return policies[-1]
+
+    r = simulate(paper_trial("paper3", 0), policy=factory, max_iters=40)
+    assert r["policy"] == cls.name
+    histories = [p.history for p in policies]
+    assert len(histories) == 3 and len(histories[0]) >= 2
+    assert all(h == histories[0] for h in histories)
+    for _, targets in histories[0]:
+        assert len({tuple(p) for p in targets.values()}) == 3  # one distinct target each
+    assert all(set(m) == {"seeking"} for m in r["modes"])
 
 
 def test_registry_knows_the_baselines_and_the_oracle_needs_the_scenario() -> None:
