@@ -270,7 +270,7 @@ class Brain:
 
         With shared data (``shares_all``, the centralised baselines) every sample is
         fitted, in canonical order, so every robot fits the same GP as the authors'
-        central one did; dropping old samples there made DoSS markedly slower.
+        central one did (their untrained GP is grown exactly, so all of it stays cheap).
         """
         X, y = self.samples.X, self.samples.y
         cap = self.settings.gp.max_samples
