@@ -26,8 +26,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from threadpoolctl import threadpool_limits
-
 from agent.cli_args import SETTING_NAMES
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.result import json_safe
@@ -427,14 +425,8 @@ def run_one(task: Task) -> dict[str, Any]:
 
 
 def _worker_init() -> None:
-    """Workers leave Ctrl-C to the parent, which stops them: no traceback per worker.
-
-    Each worker gets one BLAS thread: the workers already fill the cores, and BLAS
-    threads on top of them made the shared-data baselines' many small solves slower
-    (a DoSS trial took twice as long).
-    """
+    """Workers leave Ctrl-C to the parent, which stops them: no traceback per worker."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threadpool_limits(1)
 
 
 class Interrupted(Exception):
