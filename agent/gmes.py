@@ -28,18 +28,10 @@ from scipy.linalg import cho_factor, cho_solve
 
 from agent.dias import LcbPeaks
 from agent.held_targets import HeldTargets
-from agent.untrained_gp import (
-    GPYTORCH_NOISE,
-    SOFTPLUS_0,
-    UntrainedGP,
-    matern52,
-    matern52_grad_rows,
-)
+from agent.untrained_gp import UntrainedGP, matern52, matern52_and_grad, noisy_gram
 
 if TYPE_CHECKING:
     from agent.brain import Brain
-
-_S = float(np.sqrt(5.0)) / SOFTPLUS_0  # r = _S * distance
 
 
 @dataclass(frozen=True)
@@ -70,7 +62,13 @@ class Information:
     """
 
     def __init__(
-        self, X: np.ndarray, x_star: np.ndarray, noise: float, local: int, near: np.ndarray
+        self,
+        X: np.ndarray,
+        x_star: np.ndarray,
+        noise: float,
+        local: int,
+        near: np.ndarray,
+        jitter: float = 1e-10,
     ) -> None:
         self.x_star = np.asarray(x_star, dtype=float).reshape(2)
         if len(X) > local:
@@ -79,26 +77,21 @@ class Information:
             X = X[np.sort(np.argsort(d2, kind="stable")[:local])]
         self.X = X
         self.noise = noise
-        K = matern52(X, X)
-        K[np.diag_indices_from(K)] += GPYTORCH_NOISE + 1e-10
+        K = noisy_gram(X, jitter)
         self.Kinv = cho_solve(cho_factor(K, lower=True), np.eye(len(X))) if len(X) else K
         self.beta_star = self.Kinv @ matern52(X, self.x_star[None])[:, 0]
 
     def __call__(self, A: np.ndarray) -> tuple[float, np.ndarray]:
-        D = A[:, None, :] - self.X[None, :, :]  # (N, n, 2)
-        r = np.hypot(D[..., 0], D[..., 1]) * _S
-        e = np.exp(-r)
-        kXA = SOFTPLUS_0 * (1.0 + r + r * r / 3.0) * e  # (N, n)
-        gfac = (-SOFTPLUS_0 * _S * _S / 3.0) * (1.0 + r) * e
+        kXA, G = matern52_and_grad(A, self.X)  # (N, n), (N, n, 2)
+        k_star, g_star = matern52_and_grad(A, self.x_star[None])
+        kAA, gAA = matern52_and_grad(A, A)
         P = kXA @ self.Kinv  # rows: K^-1 k(X, a_i)
-        c = matern52(A, self.x_star[None])[:, 0] - kXA @ self.beta_star
-        C = matern52(A, A) - kXA @ P.T
+        c = k_star[:, 0] - kXA @ self.beta_star
+        C = kAA - kXA @ P.T
         m = np.linalg.solve(C + self.noise * np.eye(len(A)), c)
         u = P.T @ m  # K^-1 k(X, A) m
-        data = np.einsum("in,ind->id", gfac * (self.beta_star - u), D)
-        own = matern52_grad_rows(A, self.x_star[None])[:, 0, :] - np.einsum(
-            "k,ikd->id", m, matern52_grad_rows(A, A)
-        )
+        data = np.einsum("ind,n->id", G, self.beta_star - u)
+        own = g_star[:, 0, :] - np.einsum("k,ikd->id", m, gAA)
         return float(c @ m), 2.0 * m[:, None] * (own - data)
 
 
@@ -140,7 +133,7 @@ def batch_search(
     else:  # the authors' single-robot search starts at x* itself
         start = x_star[None, :]
     batch = adam_ascent(
-        Information(gp.X, x_star, settings.noise, settings.local, start),
+        Information(gp.X, x_star, settings.noise, settings.local, start, gp.settings.jitter),
         start,
         *bounds,
         settings.steps,

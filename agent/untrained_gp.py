@@ -46,8 +46,9 @@ def matern52(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return SOFTPLUS_0 * (1.0 + r + r * r / 3.0) * np.exp(-r)
 
 
-def matern52_grad_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """d k(a, b) / d a for every a in A and b in B, shape (len(A), len(B), 2).
+def matern52_and_grad(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """k(a, b) and d k(a, b) / d a for every a in A and b in B: (len(A), len(B)) and
+    (len(A), len(B), 2).
 
     With r = sqrt5 |a - b| / l, dk/dr = -c r (1 + r) exp(-r) / 3, and
     dr/da = (sqrt5 / l)^2 (a - b) / r, so the 1/r cancels (smooth at a = b).
@@ -55,7 +56,16 @@ def matern52_grad_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     diff = A[:, None, :] - B[None, :, :]
     s = _SQRT5 / SOFTPLUS_0
     r = np.hypot(diff[..., 0], diff[..., 1]) * s
-    return (-SOFTPLUS_0 * s * s / 3.0 * (1.0 + r) * np.exp(-r))[..., None] * diff
+    e = np.exp(-r)
+    k = SOFTPLUS_0 * (1.0 + r + r * r / 3.0) * e
+    return k, (-SOFTPLUS_0 * s * s / 3.0 * (1.0 + r) * e)[..., None] * diff
+
+
+def noisy_gram(X: np.ndarray, jitter: float) -> np.ndarray:
+    """k(X, X) + (noise + jitter) I: the covariance of noisy observations at X."""
+    K = matern52(X, X)
+    K[np.diag_indices_from(K)] += GPYTORCH_NOISE + jitter
+    return K
 
 
 class UntrainedGP(GaussianProcess):
@@ -89,9 +99,7 @@ class UntrainedGP(GaussianProcess):
     def _extend(self, X: np.ndarray, m: int) -> None:
         """Grow the factor (and the cached V) from the first ``m`` rows of X to all of them."""
         new = X[m:]
-        noise = GPYTORCH_NOISE + self.settings.jitter
-        K22 = matern52(new, new)
-        K22[np.diag_indices_from(K22)] += noise
+        K22 = noisy_gram(new, self.settings.jitter)
         if m == 0:
             self.L = cholesky(K22, lower=True, check_finite=False) if len(X) else K22
             if self._P is not None:

@@ -8,6 +8,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
 from agent.dias import DiasPolicy
 from agent.gmes import GmesSeeker, GmesSettings, Information, adam_ascent, batch_search
+from agent.registry import make_policy
 from agent.untrained_gp import GPYTORCH_NOISE, SOFTPLUS_0, UntrainedGP
 from dias.sim import simulate
 from fieldsim import paper_trial
@@ -73,8 +74,8 @@ def test_batch_is_a_pure_function_of_the_seeded_draws() -> None:
 
 
 def test_dias_with_gmes_is_dias_with_another_seeker() -> None:
-    policy = DiasPolicy(seeker=GmesSeeker())
-    assert type(policy) is DiasPolicy and policy.seeker.name == "gmes"
+    policy = make_policy("dias_gmes")  # what the commands and the benchmark build
+    assert type(policy) is DiasPolicy and isinstance(policy.seeker, GmesSeeker)
     r = simulate(paper_trial("paper3", 0), policy="dias_gmes", max_iters=200)
     assert r["policy"] == "dias_gmes" and r["all_found"]
     modes = {m for traj in r["modes"] for m in traj}

@@ -10,7 +10,7 @@ from agent.untrained_gp import (
     SOFTPLUS_0,
     UntrainedGP,
     matern52,
-    matern52_grad_rows,
+    matern52_and_grad,
     untrained_kernel,
 )
 
@@ -33,7 +33,8 @@ def test_kernel_and_its_gradient_match_scikit_learn_and_finite_differences() -> 
     ref = ConstantKernel(SOFTPLUS_0, "fixed") * Matern(SOFTPLUS_0, "fixed", nu=2.5)
     np.testing.assert_allclose(matern52(X[:7], X), ref(X[:7], X), rtol=1e-12, atol=1e-15)
     h = 1e-6
-    grad = matern52_grad_rows(X[:4], X)
+    k, grad = matern52_and_grad(X[:4], X)
+    np.testing.assert_allclose(k, ref(X[:4], X), rtol=1e-12, atol=1e-15)
     for d in range(2):
         e = np.zeros(2)
         e[d] = h
