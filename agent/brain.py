@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.dynamics import DoubleIntegrator
-from agent.gp import GaussianProcess
-from agent.grid import Bounds, Grid
+from agent.control.dynamics import DoubleIntegrator
+from agent.estimate.gp import GaussianProcess
+from agent.estimate.grid import Bounds, Grid
+from agent.estimate.voronoi import cell_labels, neighbours
 from agent.policy import Decision, Policy
 from agent.settings import Settings
-from agent.voronoi import cell_labels, neighbours
 from swarm.consensus import average_consensus
 from swarm.messages import Message, pack_array, pack_mask
 from swarm.transport import Transport

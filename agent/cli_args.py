@@ -6,8 +6,8 @@ import argparse
 import dataclasses
 import textwrap
 
-from agent.gp import GPSettings
-from agent.registry import POLICIES
+from agent.estimate.gp import GPSettings
+from agent.policies import POLICIES
 from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, Settings
 from fieldsim.cli_args import UsageError
 from swarm.loss import LossModel

@@ -16,7 +16,7 @@ import numpy as np
 if TYPE_CHECKING:
     from agent.brain import Brain
 
-MODES = ("warmup", "sensing", "seeking")
+
 
 
 @dataclass(frozen=True)

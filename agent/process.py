@@ -33,7 +33,7 @@ from agent.cli_args import (
     make_loss,
     make_settings,
 )
-from agent.registry import make_policy
+from agent.policies import make_policy
 from agent.runinfo import finish_event, start_event
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from fieldsim.scenario import ScenarioError

@@ -24,7 +24,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from agent.gp import GPSettings
+from agent.estimate.gp import GPSettings
 
 DEFAULT_MAX_ITERS = 1000
 """The authors' iteration cap."""

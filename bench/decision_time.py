@@ -17,8 +17,8 @@ import numpy as np
 from sklearn.gaussian_process import GaussianProcessRegressor
 from threadpoolctl import threadpool_limits
 
-from agent.gp import GaussianProcess, make_kernel
-from agent.grid import Grid
+from agent.estimate.gp import GaussianProcess, make_kernel
+from agent.estimate.grid import Grid
 from dias.sim import simulate
 from fieldsim import paper_trial
 

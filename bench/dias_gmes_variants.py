@@ -17,8 +17,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from agent.dias import DiasPolicy, spread
-from agent.gmes import GmesSeeker, GmesSettings
+from agent.policies.dias import DiasPolicy, spread
+from agent.policies.gmes import GmesSeeker, GmesSettings
 from dias.sim import simulate
 from fieldsim import paper_trial
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from agent.doss import DossPolicy
-from agent.gp import GaussianProcess
-from agent.untrained_gp import untrained_kernel
+from agent.estimate.gp import GaussianProcess
+from agent.estimate.untrained_gp import untrained_kernel
+from agent.policies.doss import DossPolicy
 from dias.sim import simulate
 from fieldsim import paper_trial
 

@@ -73,7 +73,7 @@ interrupted (finished trials are kept).
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line; kept separate so that tests and docs can inspect it."""
-    from agent.registry import POLICIES
+    from agent.policies import POLICIES
 
     p = OneLineParser(
         prog=PROG,
@@ -313,7 +313,7 @@ def expected_cost(algorithm: str, set_name: str, scenario: Scenario) -> float:
 
 def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ...]]:
     """Every (algorithm, set, trial) the command asks for, in table order."""
-    from agent.registry import POLICIES
+    from agent.policies import POLICIES
 
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")

@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
-from agent.grid import Grid
-from agent.voronoi import cell_labels
+from agent.estimate.grid import Grid
+from agent.estimate.voronoi import cell_labels
 from fieldsim.scenario import Scenario
 
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agent.grid import Grid
+from agent.estimate.grid import Grid
 from fieldsim.scenario import Scenario
 from swarm.messages import Message, unpack_array, unpack_mask
 

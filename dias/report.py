@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agent.grid import Grid
+from agent.estimate.grid import Grid
 from agent.settings import Settings
 from dias.cli import summary
 from dias.metrics import RunLog

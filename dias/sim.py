@@ -17,9 +17,9 @@ from collections.abc import Callable
 from threadpoolctl import threadpool_limits
 
 from agent.brain import Brain
-from agent.grid import Grid
+from agent.estimate.grid import Grid
+from agent.policies import make_policy
 from agent.policy import Policy
-from agent.registry import make_policy
 from agent.runinfo import finish_event, start_event
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.metrics import RunLog

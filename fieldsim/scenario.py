@@ -23,15 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from fieldsim.field import GaussianField, Source
+from swarm.geometry import Bounds, Point, on_map
 
 __all__ = ["Scenario", "ScenarioError"]
 
 _KEYS = ("map", "noise_std", "found_radius", "sources", "robot_starts", "name")
 _REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
 _SOURCE_KEYS = ("position", "variance", "weight")
-
-Point = tuple[float, float]
-Map = tuple[tuple[float, float], tuple[float, float]]
 
 
 class ScenarioError(ValueError):
@@ -85,14 +83,9 @@ def _check_keys(
         raise _Invalid(f"{what}is missing key(s) {', '.join(map(repr, missing))}")
 
 
-def _fmt_map(m: Map) -> str:
+def _fmt_map(m: Bounds) -> str:
     (x0, x1), (y0, y1) = m
     return f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
-
-
-def _on_map(p: Point, m: Map) -> bool:
-    (x0, x1), (y0, y1) = m
-    return x0 <= p[0] <= x1 and y0 <= p[1] <= y1
 
 
 def _normalise(
@@ -132,14 +125,14 @@ def _normalise(
         wt = _num(w, f"source {k} weight")
         if wt <= 0:
             raise _Invalid(f"source {k} weight must be > 0, got {wt:g}")
-        if not _on_map(p, m):
+        if not on_map(p, m):
             raise _Invalid(f"source {k} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
         srcs.append(Source(p, v, wt))
 
     starts: list[Point] = []
     for i, st in enumerate(_seq(robot_starts, "'robot_starts'")):
         p = _pair(st, f"robot start {i}")
-        if not _on_map(p, m):
+        if not on_map(p, m):
             raise _Invalid(f"robot start {i} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
         starts.append(p)
 
@@ -157,7 +150,7 @@ def _normalise(
 class Scenario:
     """Everything that defines one trial's ground truth; validated on construction."""
 
-    map: Map
+    map: Bounds
     noise_std: float
     found_radius: float
     sources: tuple[Source, ...]

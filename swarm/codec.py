@@ -12,11 +12,11 @@ from typing import Any
 
 import msgpack
 
+from swarm.geometry import Bounds
 from swarm.messages import (
     MAX_BYTES,
     MAX_LIST,
     SCHEMA_VERSION,
-    Bounds,
     InvalidMessage,
     Message,
     validate,

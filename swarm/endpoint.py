@@ -12,9 +12,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from swarm.codec import decode
+from swarm.geometry import Bounds
 from swarm.inbox import Inbox
 from swarm.loss import LossModel
-from swarm.messages import Bounds, InvalidMessage, Message
+from swarm.messages import InvalidMessage, Message
 from swarm.transport import TransportStats
 
 

@@ -13,12 +13,12 @@ from collections.abc import Callable, Iterable
 
 from swarm.codec import encode, pack_validated
 from swarm.endpoint import Endpoint
+from swarm.geometry import Bounds
 from swarm.loss import LossModel
 from swarm.messages import (
     FIELD,
     REPLY_OF,
     REQUEST_KINDS,
-    Bounds,
     Message,
     validate,
 )

@@ -16,6 +16,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from swarm.geometry import Bounds, on_map
+
 SCHEMA_VERSION = 1
 
 FIELD = -1
@@ -37,7 +39,8 @@ RUN = "run"
 """Run bookkeeping for observers: a robot's start/finish, the field's scenario (JSON info)."""
 RUN_EVENTS = ("start", "finish", "scenario")
 
-MODES = ("warmup", "sensing", "seeking", "done")
+MODES = ("warmup", "sensing", "seeking")
+"""What a robot may say it is doing: the warm-up, ergodic sensing, or seeking a target."""
 
 REPLY_OF: dict[str, str] = {MEASURE: MEASURE_REPLY, DETECT: DETECT_REPLY, STATUS: STATUS_REPLY}
 """Request kind -> reply kind; requests go to the field server, replies come only from it."""
@@ -51,8 +54,6 @@ MAX_LIST = 65_536
 MAX_BYTES = 8 * 2**20
 MAX_STR = 64
 _MAX_INT = 2**63 - 1  # t/r/ids must fit a signed 64-bit int (loss-model hash, msgpack)
-
-Bounds = tuple[tuple[float, float], tuple[float, float]]
 
 
 class InvalidMessage(ValueError):
@@ -112,7 +113,7 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     },
     ESTIMATE: {
         "position": FieldSpec("point"),
-        "mode": FieldSpec("str"),
+        "mode": FieldSpec("str", choices=frozenset(MODES)),
         "target": FieldSpec("point", optional=True),
         "cell": FieldSpec("bytes"),
         "mean": FieldSpec("f64bytes"),
@@ -182,10 +183,8 @@ def _vec2(v: Any, name: str) -> tuple[float, float]:
 
 def _point(v: Any, name: str, bounds: Bounds | None) -> tuple[float, float]:
     p = _vec2(v, name)
-    if bounds is not None:
-        (xmin, xmax), (ymin, ymax) = bounds
-        if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
-            raise InvalidMessage(f"{name}: off the map")
+    if bounds is not None and not on_map(p, bounds):
+        raise InvalidMessage(f"{name}: off the map")
     return p
 
 

@@ -24,6 +24,7 @@ import zenoh
 from swarm import keys
 from swarm.codec import encode
 from swarm.endpoint import Endpoint
+from swarm.geometry import Bounds
 from swarm.loss import LossModel
 from swarm.messages import (
     CONSENSUS,
@@ -32,7 +33,6 @@ from swarm.messages import (
     SAMPLES,
     SOURCES,
     STATE,
-    Bounds,
     Message,
 )
 from swarm.zsession import to_loop

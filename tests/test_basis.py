@@ -11,8 +11,8 @@ import pytest
 from numpy.polynomial.legendre import leggauss
 from threadpoolctl import threadpool_limits
 
-from agent.basis import CosineBasis
-from agent.grid import Grid
+from agent.control.basis import CosineBasis
+from agent.estimate.grid import Grid
 
 
 @pytest.fixture(autouse=True, scope="module")

@@ -52,7 +52,7 @@ def _no_runs(monkeypatch: pytest.MonkeyPatch) -> list:
 
 def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path) -> None:
     """``--quick`` end to end: 6 algorithms x 3 sets x 3 trials, the table and the figure."""
-    from agent.registry import POLICIES
+    from agent.policies import POLICIES
 
     out = tmp_path / "q"
     assert main(["--quick", "--quiet", "--jobs", "2", "--out", str(out)]) == 0

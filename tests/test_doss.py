@@ -6,8 +6,8 @@ import itertools
 
 import numpy as np
 
-from agent.doss import suppressed_top
-from agent.held_targets import minmax_assignment
+from agent.policies.doss import suppressed_top
+from agent.policies.held_targets import minmax_assignment
 from dias.sim import simulate
 from fieldsim import paper_trial
 

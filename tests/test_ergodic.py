@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.basis import CosineBasis
-from agent.dynamics import DoubleIntegrator
-from agent.ergodic import ErgodicController
-from agent.grid import Grid
+from agent.control.basis import CosineBasis
+from agent.control.dynamics import DoubleIntegrator
+from agent.control.ergodic import ErgodicController
+from agent.estimate.grid import Grid
 
 UNIT = Grid(bounds=((0.0, 1.0), (0.0, 1.0)), size=50)
 TARGET = np.array([0.8, 0.8])

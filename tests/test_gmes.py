@@ -6,10 +6,10 @@ import numpy as np
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
-from agent.dias import DiasPolicy
-from agent.gmes import GmesSeeker, GmesSettings, Information, adam_ascent, batch_search
-from agent.registry import make_policy
-from agent.untrained_gp import GPYTORCH_NOISE, SOFTPLUS_0, UntrainedGP
+from agent.estimate.untrained_gp import GPYTORCH_NOISE, SOFTPLUS_0, UntrainedGP
+from agent.policies import make_policy
+from agent.policies.dias import DiasPolicy
+from agent.policies.gmes import GmesSeeker, GmesSettings, Information, adam_ascent, batch_search
 from dias.sim import simulate
 from fieldsim import paper_trial
 

@@ -15,7 +15,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from threadpoolctl import threadpool_limits
 
-from agent.gp import GaussianProcess, GPSettings
+from agent.estimate.gp import GaussianProcess, GPSettings
 
 
 @pytest.fixture(autouse=True, scope="module")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from agent.dynamics import DoubleIntegrator, position, velocity
-from agent.mpc import SeekingMPC
+from agent.control.dynamics import DoubleIntegrator, position, velocity
+from agent.control.mpc import SeekingMPC
 
 DYN = DoubleIntegrator()
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.grid import Grid
-from agent.peaks import candidate_peaks, local_maxima, refine
+from agent.estimate.grid import Grid
+from agent.estimate.peaks import candidate_peaks, local_maxima, refine
 
 GRID = Grid()
 STEP = GRID.extent / (GRID.size - 1)

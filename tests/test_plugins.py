@@ -8,8 +8,8 @@ from types import SimpleNamespace
 
 import pytest
 
-import agent.registry as registry
-from agent.dias import DiasPolicy
+import agent.policies as registry
+from agent.policies.dias import DiasPolicy
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "plugins.md"
 

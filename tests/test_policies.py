@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from agent.doss import DossPolicy
-from agent.gmes import GmesPolicy
-from agent.oracle import greedy_split, split_sources, tour_lengths
-from agent.policy import MODES
-from agent.registry import POLICIES, make_policy
+from agent.policies import POLICIES, make_policy
+from agent.policies.doss import DossPolicy
+from agent.policies.gmes import GmesPolicy
+from agent.policies.oracle import greedy_split, split_sources, tour_lengths
 from dias.sim import simulate
 from fieldsim import paper_trial
+from swarm.messages import MODES
 
 
 @pytest.mark.parametrize("name", sorted(POLICIES))

@@ -159,11 +159,11 @@ HOSTILE = [
     envelope(body={"position": [1.0], "velocity": [0, 0], "mode": "warmup"}),
     envelope(body={"position": "ab", "velocity": [0, 0], "mode": "warmup"}),
     envelope(body={"position": [1.0, 2.0], "velocity": [0, 0], "mode": "flying"}),
-    envelope(body={"position": [1.0, 2.0], "velocity": [True, 0], "mode": "done"}),
+    envelope(body={"position": [1.0, 2.0], "velocity": [True, 0], "mode": "sensing"}),
     envelope(body={"position": [1.0, 2.0], "velocity": [0, 0]}),
-    envelope(body={"position": [1, 2], "velocity": [0, 0], "mode": "done", "extra": 1}),
-    envelope(body={"position": [11.0, 2.0], "velocity": [0, 0], "mode": "done"}),  # off map
-    envelope(body={"position": [1.0, -0.1], "velocity": [0, 0], "mode": "done"}),  # off map
+    envelope(body={"position": [1, 2], "velocity": [0, 0], "mode": "sensing", "extra": 1}),
+    envelope(body={"position": [11.0, 2.0], "velocity": [0, 0], "mode": "sensing"}),  # off map
+    envelope(body={"position": [1.0, -0.1], "velocity": [0, 0], "mode": "sensing"}),  # off map
     envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0]}),  # not addressed
     envelope(kind="samples", to=2, body={"points": [[1, 1]], "values": [1.0, 2.0]}),
     envelope(kind="samples", to=2, body={"points": [[1, 1]] * 70_000, "values": [1.0] * 70_000}),

@@ -6,7 +6,7 @@ import numpy as np
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
-from agent.untrained_gp import (
+from agent.estimate.untrained_gp import (
     SOFTPLUS_0,
     UntrainedGP,
     matern52,

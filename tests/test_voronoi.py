@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.spatial import Voronoi
 
-from agent.grid import Grid
-from agent.voronoi import cell_labels, neighbours
+from agent.estimate.grid import Grid
+from agent.estimate.voronoi import cell_labels, neighbours
 
 GRID = Grid()
 

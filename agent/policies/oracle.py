@@ -18,13 +18,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.mpc import SeekingMPC
+from agent.control.mpc import SeekingMPC
 from agent.policy import Decision
+from swarm.geometry import Point
 
 if TYPE_CHECKING:
     from agent.brain import Brain
-
-Point = tuple[float, float]
 
 # Exact search: Held-Karp per robot and subset, then every assignment of sources to
 # robots (robots ** sources of them, 16384 for 7 sources and 4 robots).  Beyond these

@@ -16,15 +16,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.basis import CosineBasis
-from agent.ergodic import ErgodicController, ErgodicSettings
-from agent.mpc import SeekingMPC
-from agent.peaks import candidate_peaks
+from agent.control.basis import CosineBasis
+from agent.control.ergodic import ErgodicController, ErgodicSettings
+from agent.control.mpc import SeekingMPC
+from agent.estimate.peaks import candidate_peaks
 from agent.policy import Decision, TargetProvider
 
 if TYPE_CHECKING:
     from agent.brain import Brain
-    from agent.grid import Grid
+    from agent.estimate.grid import Grid
 
 
 def spread(std: np.ndarray | float, kind: str) -> np.ndarray | float:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agent.grid import Grid
+from agent.estimate.grid import Grid
 
 
 def local_maxima(grid: Grid, values: np.ndarray) -> np.ndarray:

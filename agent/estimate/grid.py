@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-Bounds = tuple[tuple[float, float], tuple[float, float]]
+from swarm.geometry import Bounds
 
 
 @dataclass(frozen=True)

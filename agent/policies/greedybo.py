@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.mpc import SeekingMPC
+from agent.control.mpc import SeekingMPC
 from agent.policy import Decision
 
 if TYPE_CHECKING:

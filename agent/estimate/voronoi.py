@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from agent.grid import Grid
+from agent.estimate.grid import Grid
 
 
 def cell_labels(grid: Grid, positions: Mapping[int, np.ndarray]) -> np.ndarray:

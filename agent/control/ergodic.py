@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agent.basis import CosineBasis
-from agent.dynamics import DoubleIntegrator
+from agent.control.basis import CosineBasis
+from agent.control.dynamics import DoubleIntegrator
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import numpy as np
 import osqp
 from scipy import sparse
 
-from agent.dynamics import DoubleIntegrator
+from agent.control.dynamics import DoubleIntegrator
 
 # Fallback proportional-derivative gains. With p'' = velocity_gain * u (0.8), kp = kd = 5
 # gives natural frequency 2 rad/s and critical damping, before saturation.

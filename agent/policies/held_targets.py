@@ -2,7 +2,7 @@
 
 DoSS and GMES, as the DIAS authors ran them, differ only in how they draw a
 batch of target points.  Every robot shares all its samples, so all hold the
-same data and fit the same untrained GP (:mod:`agent.untrained_gp`); each
+same data and fit the same untrained GP (:mod:`agent.estimate.untrained_gp`); each
 computes the same batch, assigns it to the robots by the permutation with the
 shortest longest trip, and keeps it until every robot is within
 ``reach_radius`` of its own.  Since every robot decides from the same data and
@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.mpc import SeekingMPC
+from agent.control.mpc import SeekingMPC
+from agent.estimate.untrained_gp import UntrainedGP
 from agent.policy import Decision
-from agent.untrained_gp import UntrainedGP
 
 if TYPE_CHECKING:
     from agent.brain import Brain

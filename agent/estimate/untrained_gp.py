@@ -26,7 +26,7 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.spatial.distance import cdist
 from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Matern, WhiteKernel
 
-from agent.gp import GaussianProcess, GPSettings
+from agent.estimate.gp import GaussianProcess, GPSettings
 
 SOFTPLUS_0 = 0.6931  # gpytorch's initial length scale and output scale, softplus(0)
 GPYTORCH_NOISE = 0.6932  # its initial likelihood noise (softplus(0) plus the 1e-4 floor)

@@ -14,11 +14,11 @@ from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING
 
-from agent.dias import DiasPolicy
-from agent.doss import DossPolicy
-from agent.gmes import GmesPolicy, GmesSeeker
-from agent.greedybo import GreedyBOPolicy
-from agent.oracle import OraclePolicy
+from agent.policies.dias import DiasPolicy
+from agent.policies.doss import DossPolicy
+from agent.policies.gmes import GmesPolicy, GmesSeeker
+from agent.policies.greedybo import GreedyBOPolicy
+from agent.policies.oracle import OraclePolicy
 from agent.policy import Policy
 
 if TYPE_CHECKING:

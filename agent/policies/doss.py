@@ -1,7 +1,7 @@
 """DoSS: the paper's centralised-information baseline (Du et al.), as its authors ran it.
 
 Du et al. published no code; this follows the DIAS authors' re-implementation
-(``docs/baselines.md``): the loop of :mod:`agent.held_targets`, with targets
+(``docs/baselines.md``): the loop of :mod:`agent.policies.held_targets`, with targets
 the top N UCB grid points (mu + beta var of the shared untrained GP), each pick
 suppressing a square around it.
 """
@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.held_targets import HeldTargets
+from agent.policies.held_targets import HeldTargets
 
 if TYPE_CHECKING:
     from agent.brain import Brain

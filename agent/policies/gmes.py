@@ -1,6 +1,6 @@
 """GMES: Gaussian max-value entropy search (Ma et al. 2023), as the DIAS authors ran it.
 
-The loop of :mod:`agent.held_targets` (shared data, one untrained GP, targets
+The loop of :mod:`agent.policies.held_targets` (shared data, one untrained GP, targets
 min-max assigned and held until every robot is within 0.5 m), with the batch
 drawn by GMES:
 
@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from agent.dias import LcbPeaks
-from agent.held_targets import HeldTargets
-from agent.untrained_gp import UntrainedGP, matern52, matern52_and_grad, noisy_gram
+from agent.estimate.untrained_gp import UntrainedGP, matern52, matern52_and_grad, noisy_gram
+from agent.policies.dias import LcbPeaks
+from agent.policies.held_targets import HeldTargets
 
 if TYPE_CHECKING:
     from agent.brain import Brain
