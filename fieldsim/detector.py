@@ -7,12 +7,12 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fieldsim.field import Source
+from fieldsim.models import Positioned
 
 __all__ = ["detect"]
 
 
-def detect(sources: Sequence[Source], position: ArrayLike, radius: float) -> int | None:
+def detect(sources: Sequence[Positioned], position: ArrayLike, radius: float) -> int | None:
     """Index of the nearest source within ``radius`` (inclusive) of ``position``, else None.
 
     Ties go to the lower index so the answer is deterministic.

@@ -7,7 +7,7 @@ import numbers
 
 import numpy as np
 
-from fieldsim.field import Source
+from fieldsim.models.gaussian import Source
 from fieldsim.scenario import Scenario, ScenarioError
 
 __all__ = ["random_scenario"]

@@ -12,7 +12,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any
 
-from fieldsim.field import Source
+from fieldsim.models.gaussian import Source
 from fieldsim.scenario import Scenario, ScenarioError
 
 __all__ = ["PAPER_SETS", "authors_results", "n_trials", "paper_trial", "provenance"]

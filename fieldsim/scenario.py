@@ -3,8 +3,12 @@
 File format (JSON), accepted everywhere a scenario is asked for::
 
     {"map": [[0, 10], [0, 10]], "noise_std": 0.001, "found_radius": 0.4,
+     "model": "gaussian",
      "sources": [{"position": [x, y], "variance": v, "weight": w}, ...],
      "robot_starts": [[x, y], ...], "name": "optional"}
+
+``model`` (optional, default ``gaussian``) names the field model
+(``fieldsim.models``), which says what a source's keys are and builds the field.
 
 Validation is strict (unknown keys, non-finite numbers, off-map points are
 errors) because a silently wrong scenario wastes a whole batch of runs.
@@ -14,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import numbers
 import os
 from collections.abc import Mapping
@@ -22,14 +25,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fieldsim.field import GaussianField, Source
+import fieldsim.models as models
+from fieldsim.checks import Invalid, check_keys, number, pair
+from fieldsim.models import Field, FieldModel, Positioned
 from swarm.geometry import Bounds, Point, on_map
 
 __all__ = ["Scenario", "ScenarioError"]
 
-_KEYS = ("map", "noise_std", "found_radius", "sources", "robot_starts", "name")
+_KEYS = ("map", "noise_std", "found_radius", "model", "sources", "robot_starts", "name")
 _REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
-_SOURCE_KEYS = ("position", "variance", "weight")
 
 
 class ScenarioError(ValueError):
@@ -39,48 +43,12 @@ class ScenarioError(ValueError):
         super().__init__(" ".join(str(message).split()))
 
 
-class _Invalid(Exception):
-    """Internal: a problem description without the 'where' prefix."""
-
-
-def _num(value: Any, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise _Invalid(f"{what} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise _Invalid(f"{what} must be finite, got {v}")
-    return v
-
-
-def _pair(value: Any, what: str) -> tuple[float, float]:
-    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__"):
-        raise _Invalid(f"{what} must be a pair [a, b], got {value!r}")
-    if len(value) != 2:
-        raise _Invalid(f"{what} must be a pair [a, b], got {len(value)} values")
-    return _num(value[0], what), _num(value[1], what)
-
-
 def _seq(value: Any, what: str) -> list[Any]:
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (list, tuple)):
-        raise _Invalid(f"{what} must be a non-empty list")
+        raise Invalid(f"{what} must be a non-empty list")
     if not value:
-        raise _Invalid(f"{what} must be a non-empty list")
+        raise Invalid(f"{what} must be a non-empty list")
     return list(value)
-
-
-def _check_keys(
-    d: Mapping[Any, Any], allowed: tuple[str, ...], required: tuple[str, ...], what: str
-) -> None:
-    """Reject unknown keys (typos) first, then missing ones, naming them."""
-    unknown = sorted(str(k) for k in d if k not in allowed)
-    if unknown:
-        raise _Invalid(
-            f"{what}has unknown key(s) {', '.join(map(repr, unknown))}; "
-            f"expected {', '.join(map(repr, allowed))}"
-        )
-    missing = [k for k in required if k not in d]
-    if missing:
-        raise _Invalid(f"{what}is missing key(s) {', '.join(map(repr, missing))}")
 
 
 def _fmt_map(m: Bounds) -> str:
@@ -89,51 +57,51 @@ def _fmt_map(m: Bounds) -> str:
 
 
 def _normalise(
-    map_: Any, noise_std: Any, found_radius: Any, sources: Any, robot_starts: Any, name: Any
+    map_: Any,
+    noise_std: Any,
+    found_radius: Any,
+    sources: Any,
+    robot_starts: Any,
+    name: Any,
+    model: Any,
 ) -> dict[str, Any]:
-    """Check every field and return them as plain floats/tuples (raises _Invalid)."""
+    """Check every field and return them as plain floats/tuples (raises Invalid)."""
     if not isinstance(name, str) or not name:
-        raise _Invalid(f"'name' must be a non-empty string, got {name!r}")
+        raise Invalid(f"'name' must be a non-empty string, got {name!r}")
     if isinstance(map_, (str, bytes, Mapping)) or not isinstance(map_, (list, tuple)):
-        raise _Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
+        raise Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
     if len(map_) != 2:
-        raise _Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
-    m = (_pair(map_[0], "'map' x range"), _pair(map_[1], "'map' y range"))
+        raise Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
+    m = (pair(map_[0], "'map' x range"), pair(map_[1], "'map' y range"))
     for axis, (lo, hi) in zip("xy", m, strict=True):
         if not lo < hi:
-            raise _Invalid(f"'map' {axis} range must have min < max, got [{lo:g}, {hi:g}]")
-    noise = _num(noise_std, "'noise_std'")
+            raise Invalid(f"'map' {axis} range must have min < max, got [{lo:g}, {hi:g}]")
+    noise = number(noise_std, "'noise_std'")
     if noise < 0:
-        raise _Invalid(f"'noise_std' must be >= 0, got {noise:g}")
-    radius = _num(found_radius, "'found_radius'")
+        raise Invalid(f"'noise_std' must be >= 0, got {noise:g}")
+    radius = number(found_radius, "'found_radius'")
     if radius <= 0:
-        raise _Invalid(f"'found_radius' must be > 0, got {radius:g}")
+        raise Invalid(f"'found_radius' must be > 0, got {radius:g}")
 
-    srcs: list[Source] = []
+    if not isinstance(model, str) or not model:
+        raise Invalid(f"'model' must be the name of a field model, got {model!r}")
+    kind = models.get(model)
+    srcs: list[Positioned] = []
     for k, s in enumerate(_seq(sources, "'sources'")):
-        if isinstance(s, Source):
-            pos, var, w = s.position, s.variance, s.weight
-        elif isinstance(s, Mapping):
-            _check_keys(s, _SOURCE_KEYS, _SOURCE_KEYS, f"source {k} ")
-            pos, var, w = s["position"], s["variance"], s["weight"]
-        else:
-            raise _Invalid(f"source {k} must be an object with position, variance, weight")
-        p = _pair(pos, f"source {k} position")
-        v = _num(var, f"source {k} variance")
-        if v <= 0:
-            raise _Invalid(f"source {k} variance must be > 0, got {v:g}")
-        wt = _num(w, f"source {k} weight")
-        if wt <= 0:
-            raise _Invalid(f"source {k} weight must be > 0, got {wt:g}")
+        try:
+            src = kind.load_source(s)
+        except Invalid as e:
+            raise Invalid(f"source {k} {e}") from None
+        p = src.position
         if not on_map(p, m):
-            raise _Invalid(f"source {k} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
-        srcs.append(Source(p, v, wt))
+            raise Invalid(f"source {k} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
+        srcs.append(src)
 
     starts: list[Point] = []
     for i, st in enumerate(_seq(robot_starts, "'robot_starts'")):
-        p = _pair(st, f"robot start {i}")
+        p = pair(st, f"robot start {i}")
         if not on_map(p, m):
-            raise _Invalid(f"robot start {i} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
+            raise Invalid(f"robot start {i} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
         starts.append(p)
 
     return {
@@ -143,19 +111,25 @@ def _normalise(
         "sources": tuple(srcs),
         "robot_starts": tuple(starts),
         "name": name,
+        "model": model,
     }
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything that defines one trial's ground truth; validated on construction."""
+    """Everything that defines one trial's ground truth; validated on construction.
+
+    ``sources`` are the field model's source objects (``Source`` for ``gaussian``);
+    each has a ``position`` on the map.
+    """
 
     map: Bounds
     noise_std: float
     found_radius: float
-    sources: tuple[Source, ...]
+    sources: tuple[Positioned, ...]
     robot_starts: tuple[Point, ...]
     name: str = "scenario"
+    model: str = models.DEFAULT
 
     def __post_init__(self) -> None:
         try:
@@ -166,8 +140,9 @@ class Scenario:
                 self.sources,
                 self.robot_starts,
                 self.name,
+                self.model,
             )
-        except _Invalid as e:
+        except Invalid as e:
             raise ScenarioError(f"scenario {self.name!r}: {e}") from None
         for key, value in fields.items():
             object.__setattr__(self, key, value)
@@ -182,9 +157,14 @@ class Scenario:
         """Number of sources to find."""
         return len(self.sources)
 
-    def field(self) -> GaussianField:
-        """The noise-free chemical field of this scenario."""
-        return GaussianField(self.sources)
+    @property
+    def field_model(self) -> FieldModel:
+        """The field model named by ``model``."""
+        return models.get(self.model)
+
+    def field(self) -> Field:
+        """The noise-free chemical field of this scenario: points (..., 2) -> values (...)."""
+        return self.field_model.field(self.sources)
 
     def with_robots(self, n: int) -> Scenario:
         """Same scenario with only the first ``n`` robot starts (never invents starts)."""
@@ -195,14 +175,7 @@ class Scenario:
             raise ScenarioError(
                 f"scenario {self.name} has only {self.n_robots} robot starts; asked for {n} robots"
             )
-        return Scenario(
-            self.map,
-            self.noise_std,
-            self.found_radius,
-            self.sources,
-            self.robot_starts[:n],
-            self.name,
-        )
+        return dataclasses.replace(self, robot_starts=self.robot_starts[:n])
 
     def with_found_radius(self, d: float) -> Scenario:
         """Same scenario with found radius ``d`` (validated like any scenario)."""
@@ -215,10 +188,8 @@ class Scenario:
             "map": [list(self.map[0]), list(self.map[1])],
             "noise_std": self.noise_std,
             "found_radius": self.found_radius,
-            "sources": [
-                {"position": list(s.position), "variance": s.variance, "weight": s.weight}
-                for s in self.sources
-            ],
+            "model": self.model,
+            "sources": [self.field_model.source_dict(s) for s in self.sources],
             "robot_starts": [list(p) for p in self.robot_starts],
         }
 
@@ -229,8 +200,8 @@ class Scenario:
         """Build from the file format, raising ScenarioError prefixed with ``origin``."""
         try:
             if not isinstance(d, Mapping):
-                raise _Invalid(f"must be a JSON object, got {type(d).__name__}")
-            _check_keys(d, _KEYS, _REQUIRED, "")
+                raise Invalid(f"must be a JSON object, got {type(d).__name__}")
+            check_keys(d, _KEYS, _REQUIRED)
             fields = _normalise(
                 d["map"],
                 d["noise_std"],
@@ -238,8 +209,9 @@ class Scenario:
                 d["sources"],
                 d["robot_starts"],
                 d.get("name", default_name),
+                d.get("model", models.DEFAULT),
             )
-        except _Invalid as e:
+        except Invalid as e:
             raise ScenarioError(f"{origin}: {e}") from None
         return cls(**fields)
 

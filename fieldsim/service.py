@@ -13,15 +13,15 @@ the same iteration.  A robot uses it only to stop, never to decide.
 from __future__ import annotations
 
 from fieldsim.scenario import Scenario
-from fieldsim.server import FieldModel
+from fieldsim.truth import GroundTruth
 from swarm.messages import FIELD, Message, run_event
 
 
 class FieldService:
-    """Request handler over a :class:`FieldModel`."""
+    """Request handler over a :class:`GroundTruth`."""
 
     def __init__(self, scenario: Scenario, seed: int) -> None:
-        self.model = FieldModel(scenario, seed)
+        self.truth = GroundTruth(scenario, seed)
         self.requests = 0
 
     def handle(self, msg: Message) -> Message | None:
@@ -29,17 +29,17 @@ class FieldService:
         self.requests += 1
         body = msg.body
         if msg.kind == "measure":
-            value = self.model.measure(body["position"], msg.sender, msg.t)
+            value = self.truth.measure(body["position"], msg.sender, msg.t)
             reply: dict = {"value": value}
         elif msg.kind == "detect":
-            found = self.model.detect(body["position"])
+            found = self.truth.detect(body["position"])
             reply = (
                 {"id": None, "position": None}
                 if found is None
                 else {"id": found[0], "position": found[1]}
             )
         elif msg.kind == "status":
-            reply = {"all_found": self.model.all_found(body["known"])}
+            reply = {"all_found": self.truth.all_found(body["known"])}
         else:
             return None
         return Message(f"{msg.kind}_reply", FIELD, msg.t, msg.r, to=msg.sender, body=reply)

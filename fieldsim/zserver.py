@@ -32,10 +32,11 @@ from swarm import keys
 from swarm.cliutil import run_tool
 from swarm.codec import decode, encode
 from swarm.messages import REQUEST_KINDS, InvalidMessage
-from swarm.zenoh_transport import ENCODING
 from swarm.zsession import (
+    ENCODING,
     ZenohSetupError,
     add_zenoh_arguments,
+    alive_to_loop,
     close_session,
     config_from_args,
     open_session,
@@ -75,7 +76,7 @@ class FieldServer:
         self.session = session
         self.run = run
         self.service = service
-        scenario = service.model.scenario
+        scenario = service.truth.scenario
         self.bounds = scenario.map
         self.n_robots = scenario.n_robots
         self.invalid = 0
@@ -116,14 +117,14 @@ class FieldServer:
 
     def _info(self, query: zenoh.Query) -> None:
         """Plain JSON for people and third-party tools (``zenoh get``); no ground truth."""
-        model = self.service.model
+        truth = self.service.truth
         with self._lock:
             info = {
                 "run": self.run,
-                "scenario": model.scenario.name,
-                "map": model.scenario.map,
+                "scenario": truth.scenario.name,
+                "map": truth.scenario.map,
                 "robots": self.n_robots,
-                "seed": model.seed,
+                "seed": truth.seed,
                 "requests": self.service.requests,
                 "invalid": self.invalid,
             }
@@ -132,8 +133,8 @@ class FieldServer:
         )
 
     def publish_scenario(self) -> None:
-        model = self.service.model
-        msg = scenario_event(model.scenario, model.seed)
+        truth = self.service.truth
+        msg = scenario_event(truth.scenario, truth.seed)
         self.session.put(
             keys.topic(self.run, msg),
             encode(msg),
@@ -176,15 +177,10 @@ async def serve(args: argparse.Namespace) -> int:
         if args.exit_when_done and seen and not alive:
             stop.set()
 
-    def on_liveliness(sample: zenoh.Sample) -> None:
-        put = sample.kind == zenoh.SampleKind.PUT
-        with contextlib.suppress(RuntimeError):
-            loop.call_soon_threadsafe(on_robot, str(sample.key_expr), put)
-
     try:
         server.start()
         watcher = session.liveliness().declare_subscriber(
-            f"{keys.prefix(args.run)}/alive/*", on_liveliness, history=True
+            f"{keys.prefix(args.run)}/alive/*", alive_to_loop(loop, on_robot), history=True
         )
         server.publish_scenario()
         if not args.quiet:

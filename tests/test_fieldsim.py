@@ -13,8 +13,8 @@ from scipy.stats import multivariate_normal
 
 from fieldsim import (
     PAPER_SETS,
-    FieldModel,
     GaussianField,
+    GroundTruth,
     Scenario,
     ScenarioError,
     Source,
@@ -280,7 +280,7 @@ def test_generator_rejects_bad_arguments() -> None:
         random_scenario(3, 1, variance_range=(1.0, 0.5))
 
 
-# --- detector and field model ------------------------------------------------
+# --- detector and ground truth ------------------------------------------------
 
 
 def test_detect() -> None:
@@ -292,9 +292,9 @@ def test_detect() -> None:
     assert detect(src, (0.5, 3.0), 0.4) is None
 
 
-def test_field_model() -> None:
+def test_ground_truth() -> None:
     sc = paper_trial("paper3", 0)
-    model = FieldModel(sc, seed=5)
+    model = GroundTruth(sc, seed=5)
     p = (2.2, 6.1)
     s = sc.sources[0]
     exact = s.weight * multivariate_normal(s.position, s.variance * np.eye(2)).pdf(p)

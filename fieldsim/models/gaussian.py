@@ -1,4 +1,4 @@
-"""The chemical field: a weighted sum of isotropic 2-D Gaussian densities.
+"""The ``gaussian`` field model: a weighted sum of isotropic 2-D Gaussian densities.
 
 Each source contributes ``w * N(q; s, v I)``, a probability *density* (not a
 unit-height bump), because that is what the authors' simulator measures; it is
@@ -8,18 +8,22 @@ why paper peaks are about 0.16-0.20 rather than about 1.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["GaussianField", "Source"]
+from fieldsim.checks import pair, positive
+from fieldsim.models.interface import FieldModel
+
+__all__ = ["MODEL", "GaussianField", "Source"]
 
 
 @dataclass(frozen=True)
 class Source:
-    """One chemical source: centre, isotropic variance (m^2) and weight."""
+    """One Gaussian source: centre, isotropic variance (m^2) and weight (its file keys)."""
 
     position: tuple[float, float]
     variance: float
@@ -64,3 +68,15 @@ class GaussianField:
 
     def __repr__(self) -> str:
         return f"GaussianField({list(self._sources)!r})"
+
+
+def parse_source(values: Mapping[str, Any]) -> Source:
+    """A source from its file keys: position a point, variance and weight > 0."""
+    return Source(
+        pair(values["position"], "position"),
+        positive(values["variance"], "variance"),
+        positive(values["weight"], "weight"),
+    )
+
+
+MODEL = FieldModel(name="gaussian", source_type=Source, parse=parse_source, field=GaussianField)

@@ -15,10 +15,10 @@ from fieldsim.detector import detect
 from fieldsim.noise import measurement_noise
 from fieldsim.scenario import Scenario
 
-__all__ = ["FieldModel"]
+__all__ = ["GroundTruth"]
 
 
-class FieldModel:
+class GroundTruth:
     """Ground truth for one run: the scenario's field plus keyed noise for ``seed``."""
 
     def __init__(self, scenario: Scenario, seed: int) -> None:
