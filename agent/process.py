@@ -1,11 +1,13 @@
-"""``dias-agent --id N``: one robot, one process, over Zenoh.
+"""``dias-agent --id N``: one robot, one process, over a transport chosen by name.
 
 The robot runs the same :class:`~agent.brain.Brain` as the in-process swarm;
-only its transport differs.  It knows its peers from liveliness tokens, not
-from a list: it starts iterating once every robot of the swarm and the field
-are alive, then runs in lockstep with a deadline on every phase, so a dead
-peer or a dead field is noticed, never waited for forever.  It sees only the
-scenario's map and its own start; the sources live in ``dias-fieldsim``.
+only its transport differs: ``--transport NAME`` (default ``zenoh``) names a
+backend of :mod:`swarm.transports`, which adds its own options to the command
+line and opens the robot's :class:`~swarm.transport.Transport`.  The process
+joins the swarm (``async with``), waits until every robot and the field are
+alive, then runs in lockstep with a deadline on every phase, so a dead peer or
+a dead field is noticed, never waited for forever.  It sees only the
+scenario's map and its own start; the sources live with the field.
 
 Exit status: 0 when the run finished, 1 when it failed (the swarm or the
 field did not show up, or the field stopped answering), 2 for bad input, 130
@@ -16,12 +18,11 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
+import math
 import signal
 import sys
 import textwrap
 import time
-from collections.abc import Callable
 
 from threadpoolctl import threadpool_limits
 
@@ -33,35 +34,69 @@ from agent.cli_args import (
     make_loss,
     make_settings,
 )
+from agent.params import tunables
 from agent.policies import make_policy
-from agent.runinfo import finish_event, start_event
+from agent.runinfo import RunInputs, finish_event, start_event
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from fieldsim.scenario import ScenarioError
-from swarm import keys
-from swarm.cliutil import run_tool
-from swarm.zenoh_transport import ZenohTransport
-from swarm.zsession import (
-    ZenohSetupError,
-    add_zenoh_arguments,
-    close_session,
-    config_from_args,
-    open_session,
-)
+from swarm import transports
+from swarm.cliutil import RunFailed, run_tool
+from swarm.transport import RobotSpec, SwarmIncomplete, TransportSetupError
 
 PROG = "dias-agent"
 
 
-class RunFailed(RuntimeError):
-    """The run could not go on; the message is the one line printed."""
+def start_timeout(text: str) -> float:
+    """--start-timeout: a finite number of seconds > 0 (checked when parsing)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
+    return value
 
 
-def build_parser() -> argparse.ArgumentParser:
+def transport_backend(name: str):
+    """--transport: the backend module the name resolves to (swarm.transports.load)."""
+    try:
+        return transports.load(name)
+    except transports.TransportNotFound as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _add_transport_argument(p: argparse.ArgumentParser, **kwargs) -> None:
+    p.add_argument(
+        "--transport",
+        default=transports.DEFAULT,
+        metavar="NAME",
+        help="how this robot reaches its peers and the field: a built-in "
+        f"({', '.join(transports.builtin_names())}), an installed plug-in (entry-point group "
+        f"{transports.ENTRY_POINT_GROUP}) or an importable module (e.g. a file on "
+        f"PYTHONPATH); its options are listed below (default {transports.DEFAULT})",
+        **kwargs,
+    )
+
+
+def choose_transport(argv: list[str] | None):
+    """Phase one of parsing: only --transport, to know whose options to add."""
+    pre = OneLineParser(prog=PROG, add_help=False)
+    _add_transport_argument(pre, type=transport_backend)
+    known, _ = pre.parse_known_args(argv)
+    return known.transport
+
+
+def build_parser(backend=None) -> argparse.ArgumentParser:
+    """The whole command line, with ``backend``'s options (default: the default transport)."""
+    if backend is None:
+        backend = transports.load(transports.DEFAULT)
     p = OneLineParser(
         prog=PROG,
         description=textwrap.fill(
-            "Run one robot of a DIAS swarm as its own process over Zenoh. Start one "
-            "dias-fieldsim and one dias-agent per robot id (0..N-1) with the same --run, "
-            "scenario and seed; deploy/local.sh does all of it on one machine.",
+            "Run one robot of a DIAS swarm as its own process, over Zenoh by default "
+            "(--transport). Start one dias-fieldsim and one dias-agent per robot id "
+            "(0..N-1) with the same --run, scenario and seed; deploy/local.sh does all "
+            "of it on one machine.",
             78,
         ),
         epilog="example: dias-agent --id 2 --run demo --set paper3 --trial 0 "
@@ -69,13 +104,14 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="this robot's id, 0..N-1")
+    _add_transport_argument(p)
     add_scenario_arguments(p)
     add_run_arguments(p)
-    add_zenoh_arguments(p)
+    backend.add_arguments(p)
     g = add_loss_arguments(p)
     g.add_argument(
         "--start-timeout",
-        type=float,
+        type=start_timeout,
         default=30.0,
         metavar="SECONDS",
         help="how long to wait for every robot and the field to appear (default 30)",
@@ -84,117 +120,68 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-async def wait_for(
-    transport: ZenohTransport, condition: Callable[[], bool], timeout: float
-) -> bool:
-    """Until ``condition()`` holds, re-checked at every liveliness change; False on timeout."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return False
-        with contextlib.suppress(asyncio.TimeoutError):
-            await asyncio.wait_for(transport.membership.wait(), left)
-    return True
-
-
-def id_in_use(session, run: str, robot: int) -> bool:
-    """Whether a live process already holds robot ``robot``'s token (a blocking query)."""
-    replies = session.liveliness().get(keys.alive(run, robot), timeout=1.0)
-    return any(r.ok is not None for r in replies)
-
-
-async def wait_for_swarm(transport: ZenohTransport, timeout: float) -> None:
-    """Until every robot 0..N-1 and the field hold liveliness tokens, or fail after timeout."""
-    want = frozenset(range(transport.n_robots))
-    if await wait_for(
-        transport, lambda: transport.alive() == want and transport.field_alive, timeout
-    ):
-        return
-    missing = sorted(want - transport.alive())
-    parts = (
-        [f"robot{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))}"]
-        if missing
-        else []
-    )
-    parts += [] if transport.field_alive else ["the field"]
-    raise RunFailed(
-        f"robot {transport.robot_id}: gave up after {timeout:g} s waiting for "
-        f"{' and '.join(parts)} of run {transport.run!r} (are they started, with the "
-        f"same --run, and is a --connect endpoint reachable?)"
-    )
-
-
-async def run_robot(args: argparse.Namespace) -> int:
+async def run_robot(args: argparse.Namespace, backend) -> int:
     scenario = load_scenario(args)
     n = scenario.n_robots
     if not 0 <= args.id < n:
         raise UsageError(f"--id {args.id} is out of range for a swarm of {n} robots (0-{n - 1})")
-    settings = make_settings(args)
-    policy = make_policy(args.policy)
-    keys.check_run_name(args.run)
+    settings, params = make_settings(args, None)  # None: a robot does not see the truth
+    policy = make_policy(args.policy, None, params)
     loss = make_loss(args)
-    config = config_from_args(args)
+    spec = RobotSpec(args.id, n, scenario.map, loss, join_timeout=args.start_timeout)
+    transport = backend.open_transport(args, spec)
     log = (
         (lambda *a: None)
         if args.quiet
         else (lambda m: print(f"{PROG} {args.id}: {m}", file=sys.stderr))
     )
-
-    session = await asyncio.to_thread(open_session, config)
-    transport = ZenohTransport(session, args.run, args.id, n, loss=loss, bounds=scenario.map)
     try:
-        transport.start()
-        # A robot already holding our id shows in the liveliness history; once the field
-        # is seen we are connected, and a liveliness query then reaches every live peer.
-        await wait_for(
-            transport, lambda: transport.field_alive or transport.id_taken, args.start_timeout
-        )
-        if transport.id_taken or await asyncio.to_thread(id_in_use, session, args.run, args.id):
-            raise UsageError(f"robot id {args.id} is already running in run {args.run!r}")
-        transport.announce()
-        log(f"waiting for {n} robots and the field of run {args.run!r}")
-        await wait_for_swarm(transport, args.start_timeout)
-        await asyncio.sleep(0.2)  # let the peers' subscriptions settle everywhere
-        brain = Brain(
-            args.id,
-            scenario.robot_starts[args.id],
-            scenario.map,
-            transport,
-            policy,
-            settings,
-            args.seed,
-        )
-        await transport.publish(
-            start_event(
+        async with transport:
+            log(f"waiting for {n} robots and the field of {transport.label}")
+            await transport.wait_for_swarm(args.start_timeout)
+            brain = Brain(
                 args.id,
-                policy=args.policy,
-                settings=settings,
-                max_iters=args.max_iters,
-                n_robots=n,
-                seed=args.seed,
-                loss=loss,
+                scenario.robot_starts[args.id],
+                scenario.map,
+                transport,
+                policy,
+                settings,
+                args.seed,
             )
-        )
-        started = time.perf_counter()
-        with threadpool_limits(limits=1):
-            iterations = await brain.run(args.max_iters)
-        await transport.publish(finish_event(args.id, iterations, transport.stats))
-        wall = time.perf_counter() - started
-        log(
-            f"finished after {iterations} iterations in {wall:.1f} s "
-            f"({iterations / wall:.1f} it/s); sources known: {sorted(brain.known)}"
-        )
-        await asyncio.sleep(0.2)  # let the last puts leave before the session closes
+            await transport.publish(
+                start_event(
+                    args.id,
+                    RunInputs(
+                        policy=args.policy,
+                        settings=settings,
+                        max_iters=args.max_iters,
+                        n_robots=n,
+                        seed=args.seed,
+                        loss=loss,
+                        policy_params=tunables(policy),
+                    ),
+                )
+            )
+            started = time.perf_counter()
+            with threadpool_limits(limits=1):
+                iterations = await brain.run(args.max_iters)
+            await transport.publish(finish_event(args.id, iterations, transport.stats))
+            wall = time.perf_counter() - started
+            log(
+                f"finished after {iterations} iterations in {wall:.1f} s "
+                f"({iterations / wall:.1f} it/s); sources known: {sorted(brain.known)}"
+            )
         return 0
     except FieldUnavailable as e:
         raise RunFailed(str(e)) from None
-    finally:
-        transport.stop()
-        await close_session(session)
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        backend = choose_transport(argv)
+    except SystemExit as e:  # an unknown --transport (2)
+        return e.code if isinstance(e.code, int) else 2
+
     def body(args: argparse.Namespace) -> int:
         async def guarded() -> int:
             task = asyncio.current_task()
@@ -203,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
             for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
                 loop.add_signal_handler(sig, lambda c=code: (caught.append(c), task.cancel()))
             try:
-                return await run_robot(args)
+                return await run_robot(args, backend)
             except asyncio.CancelledError:
                 print(f"{PROG} {args.id}: interrupted", file=sys.stderr)
                 return caught[0] if caught else 130
@@ -212,11 +199,11 @@ def main(argv: list[str] | None = None) -> int:
 
     return run_tool(
         PROG,
-        build_parser(),
+        build_parser(backend),
         argv,
         body,
-        bad_input=(ScenarioError, ZenohSetupError, ValueError),
-        failures=(RunFailed,),
+        bad_input=(ScenarioError, TransportSetupError, ValueError),
+        failures=(SwarmIncomplete,),
     )
 
 

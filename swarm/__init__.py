@@ -5,7 +5,7 @@ implement the same :class:`~swarm.transport.Transport` interface.
 """
 
 from swarm.codec import decode, encode
-from swarm.consensus import ConsensusLog, average_consensus, metropolis_weights
+from swarm.consensus import average_consensus, metropolis_weights
 from swarm.inbox import Inbox
 from swarm.loss import LossModel
 from swarm.memory import MemoryBus, MemoryTransport
@@ -28,7 +28,6 @@ __all__ = [
     "FIELD",
     "SCHEMAS",
     "SCHEMA_VERSION",
-    "ConsensusLog",
     "FieldSpec",
     "Inbox",
     "InvalidMessage",

@@ -13,6 +13,15 @@ class UsageError(Exception):
     """Bad input from the command line; the message is the one line printed (exit 2)."""
 
 
+class RunFailed(RuntimeError):
+    """The run could not go on; the message is the one line printed (exit 1)."""
+
+
+def one_line(e: BaseException) -> str:
+    """An exception's message on one line (its type's name if it has none)."""
+    return " ".join(str(e).split()) or type(e).__name__
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An argparse parser whose errors are one line, like every other error of the tools."""
 
@@ -33,7 +42,8 @@ def run_tool(
 
     ``body`` returns an exit status, or a summary line to print (status 0).
     Bad input (``UsageError`` and ``bad_input``) is status 2, a failed run
-    (``failures``) 1, Ctrl-C 130; each with one line on stderr, no traceback.
+    (``RunFailed`` and ``failures``) 1, Ctrl-C 130; each with one line on stderr, no
+    traceback.
     """
     try:
         try:
@@ -45,7 +55,7 @@ def run_tool(
         except (UsageError, *bad_input) as e:
             print(f"{prog}: error: {e}", file=sys.stderr)
             return 2
-        except failures as e:
+        except (RunFailed, *failures) as e:
             print(f"{prog}: error: {e}", file=sys.stderr)
             return 1
     except KeyboardInterrupt:

@@ -21,7 +21,6 @@ Properties:
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,25 +38,6 @@ def metropolis_weights(degree_i: int, neighbour_degrees: Mapping[int, int]) -> d
     return {j: 1.0 / (1 + max(degree_i, d_j)) for j, d_j in sorted(neighbour_degrees.items())}
 
 
-@dataclass
-class ConsensusLog:
-    """What happened in each round: which neighbours contributed (index 0 is round 1)."""
-
-    t: int
-    neighbours: tuple[int, ...]
-    heard: list[tuple[int, ...]] = field(default_factory=list)
-    invalid: list[tuple[int, ...]] = field(default_factory=list)  # received, payload rejected
-
-    @property
-    def missing(self) -> list[tuple[int, ...]]:
-        """Per round, the neighbours whose term was omitted (lost, late, dead or invalid)."""
-        return [tuple(j for j in self.neighbours if j not in h) for h in self.heard]
-
-    @property
-    def n_missing(self) -> int:
-        return sum(len(m) for m in self.missing)
-
-
 async def average_consensus(
     transport: Transport,
     t: int,
@@ -67,8 +47,8 @@ async def average_consensus(
     timeout: float,
     *,
     round_offset: int = 0,
-) -> tuple[np.ndarray, ConsensusLog]:
-    """Run ``rounds`` gossip rounds of iteration ``t``; return the new value and a log.
+) -> np.ndarray:
+    """Run ``rounds`` gossip rounds of iteration ``t``; return the new value.
 
     ``value`` may have any shape (exchanged flattened). A neighbour silent at the deadline of a
     round is omitted for that round; a payload of another length counts as invalid and absent.
@@ -81,27 +61,20 @@ async def average_consensus(
     x = np.array(value, dtype=np.float64)  # copy: the caller's array is never modified
     shape, size = x.shape, x.size
     x = x.ravel()
-    log = ConsensusLog(t=t, neighbours=nbrs)
     for k in range(1, rounds + 1):
         r = round_offset + k
         body = {"values": pack_array(x), "degree": degree}
         await transport.publish(Message(CONSENSUS, sender=me, t=t, r=r, body=body))
         got = await transport.collect(CONSENSUS, t, r, nbrs, timeout)
-        step = np.zeros_like(x)
-        heard: list[int] = []
-        invalid: list[int] = []
-        for j in sorted(got):  # fixed summation order: deterministic floating point
-            msg = got[j]
+        heard: dict[int, np.ndarray] = {}
+        for j in sorted(got):
             try:
-                x_j = unpack_array(msg.body["values"], n=size)
+                heard[j] = unpack_array(got[j].body["values"], n=size)
             except InvalidMessage:
-                invalid.append(j)
                 transport.stats.invalid += 1
-                continue
-            w = 1.0 / (1 + max(degree, msg.body["degree"]))
-            step += w * (x_j - x)
-            heard.append(j)
+        weights = metropolis_weights(degree, {j: got[j].body["degree"] for j in heard})
+        step = np.zeros_like(x)
+        for j, w in weights.items():  # ascending sender id: deterministic floating point
+            step += w * (heard[j] - x)
         x = x + step
-        log.heard.append(tuple(heard))
-        log.invalid.append(tuple(invalid))
-    return x.reshape(shape), log
+    return x.reshape(shape)

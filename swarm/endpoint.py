@@ -15,7 +15,7 @@ from swarm.codec import decode
 from swarm.geometry import Bounds
 from swarm.inbox import Inbox
 from swarm.loss import LossModel
-from swarm.messages import InvalidMessage, Message
+from swarm.messages import REPLY_OF, REQUEST_KINDS, InvalidMessage, Message
 from swarm.transport import TransportStats
 
 
@@ -43,6 +43,24 @@ class Endpoint:
         except InvalidMessage:
             self.stats.invalid += 1
             return None
+
+    def _reply(self, request: Message, data: bytes) -> Message | None:
+        """The field's answer to ``request`` from its bytes; None, counted invalid, unless it
+        decodes to the reply kind of the request, addressed to us (or to everyone)."""
+        reply = self._decode(data)
+        if reply is None:
+            return None
+        if reply.kind != REPLY_OF[request.kind] or reply.to not in (None, self.robot_id):
+            self.stats.invalid += 1
+            return None
+        return reply
+
+    def _check_publish(self, msg: Message) -> None:
+        """A robot publishes only as itself, and never a request (sender bugs: ValueError)."""
+        if msg.sender != self.robot_id:
+            raise ValueError(f"robot {self.robot_id} cannot publish as {msg.sender}")
+        if msg.kind in REQUEST_KINDS:
+            raise ValueError("requests go through request(), not publish()")
 
     def _receive(self, data: bytes) -> None:
         msg = self._decode(data)

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import hashlib
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 _MASK64 = 2**64 - 1
 _TWO64 = 2.0**64
@@ -44,6 +46,22 @@ class LossModel:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ValueError("seed must be an int")
         object.__setattr__(self, "kinds", frozenset(self.kinds))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for a message or result.json: ``{"p", "seed", "kinds" (sorted)}``."""
+        return {"p": self.p, "seed": self.seed, "kinds": sorted(self.kinds)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> LossModel:
+        """The inverse of :meth:`to_dict`; ValueError for anything that is not one."""
+        if not isinstance(d, Mapping) or set(d) != {"p", "seed", "kinds"}:
+            raise ValueError("loss: expected exactly the keys p, seed and kinds")
+        p, kinds = d["p"], d["kinds"]
+        if isinstance(p, bool) or not isinstance(p, (int, float)):
+            raise ValueError("loss: p must be a number")
+        if not isinstance(kinds, (list, tuple)) or not all(isinstance(k, str) for k in kinds):
+            raise ValueError("loss: kinds must be a list of strings")
+        return cls(p=float(p), seed=d["seed"], kinds=frozenset(kinds))
 
     def keep(self, src: int, dst: int, kind: str, t: int, r: int) -> bool:
         """True if ``dst`` receives ``src``'s message: ``H/2^64 >= p``.

@@ -15,13 +15,8 @@ from swarm.codec import encode, pack_validated
 from swarm.endpoint import Endpoint
 from swarm.geometry import Bounds
 from swarm.loss import LossModel
-from swarm.messages import (
-    FIELD,
-    REPLY_OF,
-    REQUEST_KINDS,
-    Message,
-    validate,
-)
+from swarm.messages import FIELD, REQUEST_KINDS, Message, validate
+from swarm.transport import SwarmIncomplete, missing_parts
 
 Observer = Callable[[Message], None]
 FieldHandler = Callable[[Message], Message | None]
@@ -93,16 +88,15 @@ class MemoryBus:
 class MemoryTransport(Endpoint):
     """One robot's endpoint on a :class:`MemoryBus`; implements swarm.transport.Transport."""
 
+    label = "the memory bus"
+
     def __init__(self, bus: MemoryBus, robot_id: int, window: int = 2) -> None:
         super().__init__(robot_id, bus.n_robots, bus.loss, bus.bounds, window)
         self.bus = bus
 
     async def publish(self, msg: Message) -> None:
         """Deliver ``msg`` now; an invalid outgoing message raises InvalidMessage (sender bug)."""
-        if msg.sender != self.robot_id:
-            raise ValueError(f"robot {self.robot_id} cannot publish as {msg.sender}")
-        if msg.kind in REQUEST_KINDS:
-            raise ValueError("requests go through request(), not publish()")
+        self._check_publish(msg)
         if not self.bus.is_alive(self.robot_id):
             return
         m = validate(msg, n_robots=self.bus.n_robots)
@@ -131,13 +125,23 @@ class MemoryTransport(Endpoint):
         if reply is None:
             self.stats.timeouts += 1
             return None
-        got = self._decode(encode(reply, n_robots=self.bus.n_robots))
-        if got is None:
-            return None
-        if got.kind != REPLY_OF[msg.kind] or got.to not in (None, self.robot_id):
-            self.stats.invalid += 1
-            return None
-        return got
+        return self._reply(msg, encode(reply, n_robots=self.bus.n_robots))
 
     def alive(self) -> frozenset[int]:
         return self.bus.alive()
+
+    # -- lifecycle: every endpoint exists from the bus's construction ----------------------
+    async def __aenter__(self) -> MemoryTransport:
+        return self
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        return None
+
+    async def wait_for_swarm(self, timeout: float) -> None:
+        """At once: nobody joins a memory bus later, so whoever is missing stays missing."""
+        missing = set(range(self.n_robots)) - self.alive()
+        if missing or self.bus.field_handler is None:
+            raise SwarmIncomplete(
+                f"robot {self.robot_id}: {missing_parts(missing, self.bus.field_handler is None)}"
+                f" of {self.label} will never be there"
+            )

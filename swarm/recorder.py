@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import math
 import signal
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import zenoh
 
@@ -129,18 +127,6 @@ class Recorder:
                 self._done = loop.call_later(self.linger, self.stop.set)
 
 
-def _alive_to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bool], Any]):
-    """Like zsession.to_loop for liveliness samples: (key, alive) to ``handle`` on ``loop``."""
-
-    def callback(sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        alive = sample.kind == zenoh.SampleKind.PUT
-        with contextlib.suppress(RuntimeError):  # the loop has closed: shutting down
-            loop.call_soon_threadsafe(handle, key, alive)
-
-    return callback
-
-
 def _check(args: argparse.Namespace) -> Path:
     """Range checks and the output path; raises UsageError."""
     try:
@@ -178,7 +164,7 @@ async def record(args: argparse.Namespace, out: Path, cfg: zenoh.Config) -> tupl
         session.declare_subscriber(keys.everything(args.run), zsession.to_loop(loop, rec.on_put))
         session.liveliness().declare_subscriber(
             f"{keys.prefix(args.run)}/alive/**",
-            _alive_to_loop(loop, rec.on_alive),
+            zsession.alive_to_loop(loop, rec.on_alive),
             history=True,
         )
         note(f"recording {keys.everything(args.run)} to {out} (stop with Ctrl-C or SIGTERM)")

@@ -1,9 +1,10 @@
 """Opening and closing Zenoh sessions the same way in every process of a run.
 
 zenoh-python 1.x has no asyncio API: callbacks run on Zenoh's own threads.
-:func:`to_loop` is the one bridge used everywhere: it copies the payload out
-and hands it to the event loop with ``call_soon_threadsafe``, so nothing runs
-on Zenoh's thread and nothing calls Zenoh from a callback.
+:func:`to_loop` (samples) and :func:`alive_to_loop` (liveliness changes) are
+the bridges used everywhere: they copy what the sample says out and hand it to
+the event loop with ``call_soon_threadsafe``, so nothing runs on Zenoh's
+thread and nothing calls Zenoh from a callback.
 """
 
 from __future__ import annotations
@@ -17,8 +18,14 @@ from typing import Any
 
 import zenoh
 
+from swarm.cliutil import one_line
+from swarm.transport import TransportSetupError
 
-class ZenohSetupError(RuntimeError):
+ENCODING = zenoh.Encoding("application/msgpack;dias.v1")
+"""The Zenoh encoding of every msgpack payload of a run (swarm.codec)."""
+
+
+class ZenohSetupError(TransportSetupError):
     """The Zenoh configuration is invalid or the session could not be opened."""
 
 
@@ -48,7 +55,7 @@ def make_config(
         if connect:
             cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
     except Exception as e:  # zenoh raises ZError and others for bad files or endpoints
-        raise ZenohSetupError(f"invalid Zenoh configuration: {_one_line(e)}") from None
+        raise ZenohSetupError(f"invalid Zenoh configuration: {one_line(e)}") from None
     return cfg
 
 
@@ -56,7 +63,7 @@ def open_session(cfg: zenoh.Config) -> zenoh.Session:
     try:
         return zenoh.open(cfg)
     except Exception as e:
-        raise ZenohSetupError(f"cannot open a Zenoh session: {_one_line(e)}") from None
+        raise ZenohSetupError(f"cannot open a Zenoh session: {one_line(e)}") from None
 
 
 async def close_session(session: zenoh.Session) -> None:
@@ -65,26 +72,35 @@ async def close_session(session: zenoh.Session) -> None:
         await asyncio.to_thread(session.close)
 
 
+def call_on_loop(loop: asyncio.AbstractEventLoop, handle: Callable[..., Any], *args: Any) -> None:
+    """From a Zenoh thread: ``handle(*args)`` on ``loop``, unless the loop has closed (the
+    process is shutting down)."""
+    with contextlib.suppress(RuntimeError):
+        loop.call_soon_threadsafe(handle, *args)
+
+
 def to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bytes], Any]):
     """A Zenoh sample callback that forwards (key, payload bytes) to ``handle`` on ``loop``."""
 
     def callback(sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        data = sample.payload.to_bytes()
-        # RuntimeError: the loop has closed, the process is shutting down
-        with contextlib.suppress(RuntimeError):
-            loop.call_soon_threadsafe(handle, key, data)
+        call_on_loop(loop, handle, str(sample.key_expr), sample.payload.to_bytes())
 
     return callback
 
 
-def _one_line(e: BaseException) -> str:
-    return " ".join(str(e).split()) or type(e).__name__
+def alive_to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bool], Any]):
+    """A liveliness subscriber's callback that forwards (key, alive) to ``handle`` on
+    ``loop``: alive is True when the token appears, False when it goes."""
+
+    def callback(sample: zenoh.Sample) -> None:
+        call_on_loop(loop, handle, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+    return callback
 
 
-def add_zenoh_arguments(p, *, default_run: str | None = None) -> None:
+def add_zenoh_arguments(p, *, default_run: str | None = None, title: str = "network") -> None:
     """--run, --listen, --connect and --zenoh-config, the same for every process."""
-    g = p.add_argument_group("network")
+    g = p.add_argument_group(title)
     g.add_argument(
         "--run",
         default=default_run,

@@ -7,10 +7,11 @@ import asyncio
 import numpy as np
 import pytest
 
-from swarm.consensus import ConsensusLog, average_consensus, metropolis_weights
+from swarm.consensus import average_consensus, metropolis_weights
 from swarm.loss import LossModel
-from swarm.memory import MemoryBus
+from swarm.memory import MemoryBus, MemoryTransport
 from swarm.messages import Message, pack_array
+from swarm.transport import TransportStats
 
 Graph = dict[int, set[int]]
 
@@ -49,19 +50,41 @@ def metropolis_matrix(g: Graph) -> np.ndarray:
     return w
 
 
+class Spy:
+    """A robot's transport that notes, per collect, which senders it returned: who was
+    heard in each round, seen from outside the consensus code."""
+
+    def __init__(self, ep: MemoryTransport) -> None:
+        self.ep = ep
+        self.robot_id = ep.robot_id
+        self.stats: TransportStats = ep.stats
+        self.heard: list[tuple[int, ...]] = []
+
+    async def publish(self, msg: Message) -> None:
+        await self.ep.publish(msg)
+
+    async def collect(self, kind, t, r, peers, timeout) -> dict[int, Message]:
+        got = await self.ep.collect(kind, t, r, peers, timeout)
+        self.heard.append(tuple(sorted(got)))
+        return got
+
+
 def run(
     g: Graph, x0: np.ndarray, rounds: int, loss: LossModel | None = None, t: int = 0
-) -> tuple[np.ndarray, list[ConsensusLog]]:
-    async def main() -> list[tuple[np.ndarray, ConsensusLog]]:
-        bus = MemoryBus(len(g), loss=loss or LossModel())
-        jobs = [
-            average_consensus(bus.endpoint(i), t, x0[i], g[i], rounds, timeout=5.0)
-            for i in range(len(g))
-        ]
-        return await asyncio.gather(*jobs)
+) -> tuple[np.ndarray, list[list[tuple[int, ...]]]]:
+    """Every robot's value after ``rounds`` rounds, and per robot who it heard each round."""
 
-    out = asyncio.run(main())
-    return np.array([x for x, _ in out]), [log for _, log in out]
+    async def main() -> tuple[list[np.ndarray], list[Spy]]:
+        bus = MemoryBus(len(g), loss=loss or LossModel())
+        spies = [Spy(bus.endpoint(i)) for i in range(len(g))]
+        jobs = [
+            average_consensus(spies[i], t, x0[i], g[i], rounds, timeout=5.0) for i in range(len(g))
+        ]
+        return await asyncio.gather(*jobs), spies
+
+    values, spies = asyncio.run(main())
+    assert all(spy.stats.timeouts == 0 for spy in spies)  # nobody waited for a lost message
+    return np.array(values), [spy.heard for spy in spies]
 
 
 def initial(n: int, seed: int = 0) -> np.ndarray:
@@ -77,9 +100,9 @@ def test_matches_matrix_power_and_converges(name: str) -> None:
     x0 = initial(len(g))
     w = metropolis_matrix(g)
     for k in (1, 2, 7):
-        x, logs = run(g, x0, k)
+        x, heard = run(g, x0, k)
         np.testing.assert_allclose(x, np.linalg.matrix_power(w, k) @ x0, rtol=0, atol=1e-12)
-        assert all(log.heard == [tuple(sorted(g[i]))] * k for i, log in enumerate(logs))
+        assert all(h == [tuple(sorted(g[i]))] * k for i, h in enumerate(heard))
     x, _ = run(g, x0, 400)
     np.testing.assert_allclose(x, np.tile(x0.mean(axis=0), (len(g), 1)), rtol=0, atol=1e-9)
     np.testing.assert_allclose(x.sum(axis=0), x0.sum(axis=0), rtol=0, atol=1e-9)
@@ -106,9 +129,9 @@ def test_multi_round_is_not_one_hop() -> None:
 def test_total_loss_leaves_values_unchanged() -> None:
     g = ring(6)
     x0 = initial(6, seed=2)
-    x, logs = run(g, x0, 5, loss=LossModel(p=1.0))
+    x, heard = run(g, x0, 5, loss=LossModel(p=1.0))
     assert np.array_equal(x, x0)
-    assert all(log.heard == [()] * 5 and log.n_missing == 10 for log in logs)
+    assert all(h == [()] * 5 for h in heard)  # both neighbours missed in each of 5 rounds
 
 
 def lossy_reference(g: Graph, x0: np.ndarray, rounds: int, loss: LossModel, t: int) -> np.ndarray:
@@ -128,33 +151,33 @@ def test_seeded_loss_deterministic_and_matches_reference() -> None:
     g = random_connected(8, 0.3, seed=5)
     x0 = initial(8, seed=3)
     loss = LossModel(p=0.3, seed=11)
-    x1, logs1 = run(g, x0, 6, loss=loss, t=4)
-    x2, logs2 = run(g, x0, 6, loss=loss, t=4)
-    assert np.array_equal(x1, x2) and [lg.heard for lg in logs1] == [lg.heard for lg in logs2]
+    x1, heard1 = run(g, x0, 6, loss=loss, t=4)
+    x2, heard2 = run(g, x0, 6, loss=loss, t=4)
+    assert np.array_equal(x1, x2) and heard1 == heard2
     ref = lossy_reference(g, x0, 6, loss, t=4)
     np.testing.assert_allclose(x1, ref, rtol=0, atol=1e-12)
-    dropped = sum(lg.n_missing for lg in logs1)
+    dropped = sum(len(g[i]) - len(h) for i, rounds in enumerate(heard1) for h in rounds)
     edges = sum(len(nb) for nb in g.values()) * 6
     assert 0.15 * edges < dropped < 0.45 * edges
-    for i, lg in enumerate(logs1):  # the log names exactly the rejected edges
-        for r, heard in enumerate(lg.heard, start=1):
-            assert heard == tuple(j for j in sorted(g[i]) if loss.keep(j, i, "consensus", 4, r))
+    for i, rounds in enumerate(heard1):  # heard: exactly the edges keep() accepts
+        for r, h in enumerate(rounds, start=1):
+            assert h == tuple(j for j in sorted(g[i]) if loss.keep(j, i, "consensus", 4, r))
     assert not np.allclose(x1.sum(axis=0), x0.sum(axis=0))  # one-way loss breaks the sum
     assert np.abs(x1 - lossy_reference(g, x0, 6, LossModel(), t=4)).max() > 1e-6
 
 
 def test_wrong_length_neighbour_is_absent_and_counted() -> None:
-    async def main() -> tuple[np.ndarray, ConsensusLog, int]:
+    async def main() -> tuple[np.ndarray, TransportStats]:
         bus = MemoryBus(2)
         rogue = Message("consensus", 1, 0, 1, body={"values": pack_array(np.zeros(5)), "degree": 1})
         await bus.endpoint(1).publish(rogue)
         ep = bus.endpoint(0)
-        x, log = await average_consensus(ep, 0, np.ones(3), [1], rounds=1, timeout=1.0)
-        return x, log, ep.stats.invalid
+        x = await average_consensus(ep, 0, np.ones(3), [1], rounds=1, timeout=1.0)
+        return x, ep.stats
 
-    x, log, invalid = asyncio.run(main())
-    assert np.array_equal(x, np.ones(3))
-    assert log.heard == [()] and log.invalid == [(1,)] and invalid == 1
+    x, stats = asyncio.run(main())
+    assert np.array_equal(x, np.ones(3))  # the rogue's term is absent, not zeros
+    assert stats.delivered == 1 and stats.invalid == 1 and stats.timeouts == 0
 
 
 def test_metropolis_weights() -> None:

@@ -1,0 +1,268 @@
+"""The Zenoh backend (``--transport zenoh``): one robot's Transport over a Zenoh session.
+
+Same interface and same receive path (:class:`swarm.endpoint.Endpoint`) as
+the memory bus; what differs is only how bytes travel:
+
+* publishes are Zenoh puts on ``swarm.keys.topic`` with congestion control
+  BLOCK (nothing is dropped silently by a full queue) and ``express`` (sent at
+  once, not batched: the swarm runs in lockstep);
+* the robot subscribes to the kinds it consumes, samples only when addressed
+  to it; Zenoh's callback threads hand the bytes to the event loop;
+* peers are known from liveliness tokens, not from a list; a vanished token
+  wakes every pending collect, so nobody waits for a dead robot;
+* field requests are Zenoh queries to the field's queryables, completed from
+  Zenoh's reply callbacks into an asyncio future;
+* joining (``async with``) opens the session, declares the subscriptions,
+  checks that no live process holds our id, and only then declares our
+  liveliness token; leaving undeclares everything and closes the session.
+
+As a backend module (swarm.transports) it offers :func:`add_arguments` (--run,
+--listen, --connect, --zenoh-config) and :func:`open_transport`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import time
+from collections.abc import Callable
+
+import zenoh
+
+from swarm import keys
+from swarm.codec import encode
+from swarm.endpoint import Endpoint
+from swarm.geometry import Bounds
+from swarm.loss import LossModel
+from swarm.messages import CONSENSUS, REQUEST_KINDS, SAMPLES, SOURCES, STATE, Message
+from swarm.transport import RobotIdTaken, RobotSpec, SwarmIncomplete, missing_parts
+from swarm.zsession import (
+    ENCODING,
+    add_zenoh_arguments,
+    alive_to_loop,
+    call_on_loop,
+    close_session,
+    config_from_args,
+    open_session,
+    to_loop,
+)
+
+CONSUMED = (STATE, SAMPLES, CONSENSUS, SOURCES)
+SETTLE_S = 0.2
+"""Pause after the whole swarm is seen (for the peers' subscriptions to settle everywhere)
+and before leaving after a run (for the last puts to leave before the session closes)."""
+
+
+class ZenohTransport(Endpoint):
+    """Robot ``robot_id`` of run ``run``; ``async with`` opens the session and joins.
+
+    ``join_timeout`` bounds how long joining waits to be connected (the field seen) before
+    checking that no live process holds our id.
+    """
+
+    def __init__(
+        self,
+        config: zenoh.Config,
+        run: str,
+        robot_id: int,
+        n_robots: int,
+        *,
+        loss: LossModel | None = None,
+        bounds: Bounds | None = None,
+        join_timeout: float = 30.0,
+        settle: float = SETTLE_S,
+    ) -> None:
+        super().__init__(robot_id, n_robots, loss or LossModel(), bounds)
+        self.config = config
+        self.run = keys.check_run_name(run)
+        self.label = f"run {self.run!r}"
+        self.join_timeout = join_timeout
+        self.settle = settle
+        self.session: zenoh.Session | None = None
+        self._peers: set[int] = set()
+        self.field_alive = False
+        self.id_taken = False  # another process holds our token
+        self._declared: list = []
+        self._token: zenoh.LivelinessToken | None = None
+        self.membership = asyncio.Event()  # set on every liveliness change
+
+    # -- lifecycle ---------------------------------------------------------------
+    async def __aenter__(self) -> ZenohTransport:
+        """Open the session, declare the subscriptions, claim our id, declare the token."""
+        self.session = await asyncio.to_thread(open_session, self.config)
+        try:
+            self._declare()
+            # A robot already holding our id shows in the liveliness history; once the field
+            # is seen we are connected, and a liveliness query then reaches every live peer.
+            await self._wait_for(lambda: self.field_alive or self.id_taken, self.join_timeout)
+            if self.id_taken or await asyncio.to_thread(self._id_in_use):
+                raise RobotIdTaken(
+                    f"robot id {self.robot_id} is already running in run {self.run!r}"
+                )
+            self._announce()
+        except BaseException:
+            await self._leave()
+            raise
+        return self
+
+    async def __aexit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
+        try:
+            if exc_type is None:
+                await asyncio.sleep(self.settle)  # let the last puts leave first
+        finally:
+            await self._leave()
+
+    async def wait_for_swarm(self, timeout: float) -> None:
+        """Until every robot 0..N-1 and the field hold liveliness tokens, then settle."""
+        want = frozenset(range(self.n_robots))
+        if not await self._wait_for(lambda: self.alive() == want and self.field_alive, timeout):
+            raise SwarmIncomplete(
+                f"robot {self.robot_id}: gave up after {timeout:g} s waiting for "
+                f"{missing_parts(want - self.alive(), not self.field_alive)} of run "
+                f"{self.run!r} (are they started, with the same --run, and is a --connect "
+                f"endpoint reachable?)"
+            )
+        await asyncio.sleep(self.settle)  # let the peers' subscriptions settle everywhere
+
+    def _declare(self) -> None:
+        """Declare the subscriptions (liveliness included); :meth:`_announce` adds the token.
+
+        Subscriptions come first so that whoever sees our token can reach us,
+        and so that a robot already holding our id shows up in
+        :attr:`id_taken` before we claim it.
+        """
+        loop = asyncio.get_running_loop()
+        for kind in CONSUMED:
+            self._declared.append(
+                self.session.declare_subscriber(
+                    keys.subscription(self.run, kind, self.robot_id),
+                    to_loop(loop, lambda _key, data: self._receive(data)),
+                    allowed_origin=zenoh.Locality.REMOTE,
+                )
+            )
+        self._declared.append(
+            self.session.liveliness().declare_subscriber(
+                f"{keys.prefix(self.run)}/alive/*",
+                alive_to_loop(loop, self._on_liveliness),
+                history=True,
+            )
+        )
+
+    def _id_in_use(self) -> bool:
+        """Whether a live process already holds our token (a blocking liveliness query)."""
+        replies = self.session.liveliness().get(keys.alive(self.run, self.robot_id), timeout=1.0)
+        return any(r.ok is not None for r in replies)
+
+    def _announce(self) -> None:
+        """Declare our liveliness token: from now on peers count us alive."""
+        self._token = self.session.liveliness().declare_token(keys.alive(self.run, self.robot_id))
+
+    async def _leave(self) -> None:
+        """Undeclare everything this transport declared, then close the session."""
+        if self._token is not None:
+            with contextlib.suppress(Exception):
+                self._token.undeclare()
+            self._token = None
+        for entity in self._declared:
+            with contextlib.suppress(Exception):
+                entity.undeclare()
+        self._declared.clear()
+        if self.session is not None:
+            await close_session(self.session)
+
+    async def _wait_for(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Until ``condition()`` holds, re-checked at every liveliness change; False on
+        timeout."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(self.membership.wait(), left)
+        return True
+
+    def _on_liveliness(self, key: str, put: bool) -> None:
+        who = keys.parse_alive(key)
+        if who == "field":
+            self.field_alive = put
+        elif who == self.robot_id:
+            self.id_taken = put and self._token is None
+        elif isinstance(who, int) and 0 <= who < self.n_robots:
+            (self._peers.add if put else self._peers.discard)(who)
+            if not put:
+                self.inbox.wake()
+        self.membership.set()
+        self.membership = asyncio.Event()
+
+    # -- Transport ---------------------------------------------------------------
+    def alive(self) -> frozenset[int]:
+        return frozenset(self._peers | {self.robot_id})
+
+    async def publish(self, msg: Message) -> None:
+        self._check_publish(msg)
+        data = encode(msg, n_robots=self.n_robots)
+        self.session.put(
+            keys.topic(self.run, msg),
+            data,
+            encoding=ENCODING,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            express=True,
+        )
+        self.stats.published += 1
+
+    async def request(self, msg: Message, timeout: float) -> Message | None:
+        if msg.kind not in REQUEST_KINDS:
+            raise ValueError(f"{msg.kind!r} is not a request kind")
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[bytes | None] = loop.create_future()
+        replies: list[bytes] = []
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                replies.append(reply.ok.payload.to_bytes())
+
+        def on_done() -> None:
+            call_on_loop(loop, _settle, replies[0] if replies else None)
+
+        def _settle(value: bytes | None) -> None:
+            if not done.done():
+                done.set_result(value)
+
+        self.session.get(
+            keys.field_query(self.run, msg.kind),
+            zenoh.handlers.Callback(on_reply, on_done),
+            payload=encode(msg, n_robots=self.n_robots),
+            encoding=ENCODING,
+            timeout=timeout,
+        )
+        try:
+            data = await asyncio.wait_for(done, timeout + 1.0)
+        except asyncio.TimeoutError:
+            data = None
+        if data is None:
+            self.stats.timeouts += 1
+            return None
+        return self._reply(msg, data)
+
+
+# -- the backend module interface (swarm.transports) -----------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """--run, --listen, --connect and --zenoh-config, the same as every other process's."""
+    add_zenoh_arguments(parser, title="network (--transport zenoh)")
+
+
+def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
+    """``spec``'s transport from the options of :func:`add_arguments`; raises ValueError
+    for a bad --run and ZenohSetupError for a bad configuration."""
+    run = keys.check_run_name(args.run)
+    return ZenohTransport(
+        config_from_args(args),
+        run,
+        spec.robot_id,
+        spec.n_robots,
+        loss=spec.loss,
+        bounds=spec.bounds,
+        join_timeout=spec.join_timeout,
+    )
