@@ -23,17 +23,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
 from agent.control.dynamics import DoubleIntegrator
-from agent.estimate.gp import GaussianProcess
-from agent.estimate.grid import Bounds, Grid
+from agent.control.mpc import SeekingMPC
+from agent.estimate.grid import Grid
 from agent.estimate.voronoi import cell_labels, neighbours
-from agent.policy import Decision, Policy
+from agent.policy import SHARING, Decision, Model, Policy
+from agent.samples import SampleSet
 from agent.settings import Settings
 from swarm.consensus import average_consensus
+from swarm.geometry import Bounds
 from swarm.messages import Message, pack_array, pack_mask
 from swarm.transport import Transport
 
@@ -57,39 +59,6 @@ class _Clock:
         self.elapsed += time.perf_counter() - self._start
 
 
-@dataclass
-class SampleSet:
-    """A robot's data set: its own samples and those handed to it by peers."""
-
-    points: list[tuple[float, float]] = field(default_factory=list)
-    values: list[float] = field(default_factory=list)
-    own: list[int] = field(default_factory=list)  # indices of own samples
-    sent: dict[int, set[int]] = field(default_factory=dict)  # peer -> own indices sent
-    keys: list[tuple[int, int, int]] = field(default_factory=list)  # (t, robot, k) measured
-
-    def add(
-        self, point: np.ndarray, value: float, own: bool, key: tuple[int, int, int] = (0, 0, 0)
-    ) -> None:
-        """``key`` (iteration, robot, index within the message) orders shared data canonically."""
-        if own:
-            self.own.append(len(self.values))
-        self.points.append((float(point[0]), float(point[1])))
-        self.values.append(float(value))
-        self.keys.append(key)
-
-    def canonical(self) -> np.ndarray:
-        """Sample indices by key: the same order on every robot holding the same samples."""
-        return np.array(sorted(range(len(self.keys)), key=self.keys.__getitem__), dtype=int)
-
-    @property
-    def X(self) -> np.ndarray:
-        return np.array(self.points, dtype=float).reshape(-1, 2)
-
-    @property
-    def y(self) -> np.ndarray:
-        return np.array(self.values, dtype=float)
-
-
 class Brain:
     """The decision logic of robot ``robot_id``; see the module docstring for one iteration."""
 
@@ -103,6 +72,10 @@ class Brain:
         settings: Settings | None = None,
         seed: int = 0,
     ) -> None:
+        if policy.share_samples not in SHARING:
+            raise ValueError(
+                f"policy {policy.name!r}: share_samples must be one of {', '.join(SHARING)}"
+            )
         self.id = robot_id
         self.settings = settings or Settings()
         self.transport = transport
@@ -110,8 +83,9 @@ class Brain:
         self.seed = seed
         self.grid = Grid(bounds, self.settings.grid_size)
         self.dynamics = DoubleIntegrator()
+        self.mpc = SeekingMPC(self.dynamics, horizon=policy.mpc.horizon, r=policy.mpc.r)
         self.state = np.concatenate([self.grid.to_unit(start), np.zeros(2)])
-        self.gp = GaussianProcess(self.settings.gp)
+        self.model: Model = policy.model(self.settings.gp)
         self.samples = SampleSet()
         self.known: dict[int, tuple[float, float]] = {}  # declared source id -> position
         self.positions: dict[int, np.ndarray] = {}
@@ -124,9 +98,9 @@ class Brain:
         self.decision_ms: list[float] = []
         self.mode = "warmup"
         self._asked_status: list[int] | None = None
-        policy.attach(self)
+        self.view = _View(self)
+        policy.attach(self.view)
 
-    # -- views used by policies --------------------------------------------------
     @property
     def position(self) -> np.ndarray:
         """Current position in metres."""
@@ -150,12 +124,12 @@ class Brain:
         await self.hand_off_samples(t)
         with self.clock:
             self.estimate()
-            local = self.policy.local_coefficients(self, t)
+            local = self.policy.local_coefficients(self.view, t)
         averaged = await self.neighbour_consensus(t, local)
         with self.clock:
-            decision = self.policy.decide(self, t, averaged)
+            decision = self.policy.decide(self.view, t, averaged)
             self.move(decision)
-            self.policy.after_move(self, t, decision)
+            self.policy.after_move(self.view, t, decision)
         await self.identify_sources(t, decision)
         self.decision_ms.append(1e3 * self.clock.elapsed)
         await self.report(t, decision)
@@ -198,12 +172,13 @@ class Brain:
             self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
             self.labels = cell_labels(self.grid, self.positions)
             self.cell = self.labels == self.id
+            self.cell.setflags(write=False)
             self.neighbours = neighbours(self.grid, self.labels, self.id)
 
     @property
     def shares_all(self) -> bool:
         """Whether the policy wants centralised data (every sample to every peer)."""
-        return getattr(self.policy, "share_samples", "cell") == "all"
+        return self.policy.share_samples == "all"
 
     async def hand_off_samples(self, t: int) -> None:
         """Send each own sample lying in a peer's cell to that peer, once; take theirs.
@@ -281,8 +256,10 @@ class Brain:
             d2 = np.sum((X - self.position) ** 2, axis=1)
             keep = np.sort(np.argsort(d2, kind="stable")[:cap])
             X, y = X[keep], y[keep]
-        self.gp.fit(X, y)
-        self.mean, self.std = self.gp.predict(self.grid.points, return_std=True)
+        self.model.fit(X, y)
+        self.mean, self.std = self.model.predict(self.grid.points, return_std=True)
+        self.mean.setflags(write=False)
+        self.std.setflags(write=False)
 
     async def neighbour_consensus(self, t: int, local: np.ndarray | None) -> np.ndarray | None:
         if local is None:
@@ -290,14 +267,18 @@ class Brain:
         rounds = self.settings.consensus_rounds
         if rounds == 0:
             return local
-        value, _ = await average_consensus(
+        return await average_consensus(
             self.transport, t, local, self.neighbours, rounds, self.settings.timeout
         )
-        return value
 
     def move(self, decision: Decision) -> None:
+        """Apply the decision's control, or steer to its target (no target: hold here)."""
+        u = decision.u
+        if u is None:
+            goal = self.position if decision.target is None else decision.target
+            u = self.mpc(self.state, self.grid.to_unit(goal))
         self.mode = decision.mode
-        self.state = self.dynamics.confine(self.dynamics.step(self.state, decision.u))
+        self.state = self.dynamics.confine(self.dynamics.step(self.state, u))
 
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
@@ -349,4 +330,29 @@ class Brain:
         return bool(body["all_found"])
 
 
-__all__ = ["Brain", "FieldUnavailable", "SampleSet"]
+class _View:
+    """The read-only :class:`~agent.policy.RobotView` a brain hands its policy."""
+
+    __slots__ = ("_b",)
+
+    def __init__(self, brain: Brain) -> None:
+        self._b = brain
+
+    id = property(lambda self: self._b.id)
+    seed = property(lambda self: self._b.seed)
+    settings = property(lambda self: self._b.settings)
+    grid = property(lambda self: self._b.grid)
+    dynamics = property(lambda self: self._b.dynamics)
+    position = property(lambda self: self._b.position)
+    state = property(lambda self: self._b.state.copy())
+    positions = property(lambda self: MappingProxyType(self._b.positions))
+    cell = property(lambda self: self._b.cell)
+    mean = property(lambda self: self._b.mean)
+    std = property(lambda self: self._b.std)
+    model = property(lambda self: self._b.model)
+    X = property(lambda self: self._b.samples.X)
+    y = property(lambda self: self._b.samples.y)
+    known = property(lambda self: MappingProxyType(self._b.known))
+
+
+__all__ = ["Brain", "FieldUnavailable"]

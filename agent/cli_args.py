@@ -1,25 +1,39 @@
-"""Command-line pieces for the robots' algorithm, shared by dias-sim and dias-agent."""
+"""Command-line pieces for the robots' algorithm, shared by dias-sim and dias-agent.
+
+``-p NAME=VALUE`` reaches two kinds of names: the robot settings every policy
+shares (``agent.settings.Settings``, ``gp.*``), and the chosen policy's own
+constructor parameters (``beta``, ``mpc.horizon``, ``seeker.radius``...).
+Both are checked when the command line is parsed, before any work starts.
+"""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import textwrap
 
-from agent.estimate.gp import GPSettings
-from agent.policies import POLICIES
+from agent.params import split_assignment, tunables
+from agent.policies import BUILTIN, POLICIES, make_policy
 from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, Settings
 from fieldsim.cli_args import UsageError
+from fieldsim.paper import paper_trial
+from fieldsim.scenario import Scenario
 from swarm.loss import LossModel
 
-SETTING_NAMES = textwrap.fill(
-    "settings for --param: "
-    + ", ".join(f.name for f in dataclasses.fields(Settings) if f.name != "gp")
-    + "; GP settings (with the gp. prefix): "
-    + ", ".join(f.name for f in dataclasses.fields(GPSettings)),
-    78,
-    break_on_hyphens=False,
-)
+Assignments = list[tuple[str, str]]
+
+
+def _wrap(text: str) -> str:
+    return textwrap.fill(text, 78, break_on_hyphens=False, subsequent_indent="  ")
+
+
+def setting_names() -> str:
+    """The --param names, for the commands' --help: robot settings, then each policy's."""
+    example = paper_trial("paper3", 0)  # the oracle's factory needs some scenario
+    lines = [_wrap("robot settings for --param (any policy): " + ", ".join(Settings.names()))]
+    for name in BUILTIN:
+        params = tunables(make_policy(name, example))
+        lines.append(_wrap(f"{name} parameters: " + ", ".join(params)))
+    return "\n".join(lines)
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,8 +60,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="change one algorithm setting, e.g. -p beta=3 or -p gp.max_iter=10 "
-        "(GP settings take the gp. prefix; repeat for several; names listed below)",
+        help="change one setting of the robots or of the policy, e.g. -p beta=3, "
+        "-p mpc.horizon=20 or -p gp.max_iter=10 (repeat for several; names listed below)",
     )
     run.add_argument(
         "--found-rule",
@@ -57,17 +71,36 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def make_settings(args: argparse.Namespace) -> Settings:
-    """Settings from -p and --found-rule (the shortcut wins over a -p found_rule)."""
+def split_params(items: list[str]) -> tuple[Assignments, Assignments]:
+    """``name=value`` strings -> (robot settings, policy parameters), by name."""
+    robot: Assignments = []
+    policy: Assignments = []
+    for item in items:
+        try:
+            name, raw = split_assignment(item)
+        except ValueError as e:
+            raise UsageError(f"--param: {e}") from None
+        (robot if name in Settings.names() else policy).append((name, raw))
+    return robot, policy
+
+
+def make_settings(
+    args: argparse.Namespace, scenario: Scenario | None
+) -> tuple[Settings, Assignments]:
+    """The robot settings and the policy's parameter overrides from -p and --found-rule
+    (the shortcut wins over a -p found_rule), both checked now: the policy is built once
+    (with ``scenario``, which is None where the robots must not see the truth)."""
     if args.max_iters < 1:
         raise UsageError(f"--max-iters must be >= 1, got {args.max_iters}")
-    overrides = list(args.param)
+    robot, policy = split_params(list(args.param))
     if args.found_rule is not None:
-        overrides.append(f"found_rule={args.found_rule}")
+        robot.append(("found_rule", args.found_rule))
     try:
-        return Settings().with_overrides(overrides)
+        settings = Settings().with_overrides(robot)
+        make_policy(args.policy, scenario, policy)
     except (ValueError, TypeError) as e:
         raise UsageError(f"--param: {e}") from None
+    return settings, policy
 
 
 def add_loss_arguments(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
@@ -90,3 +123,7 @@ def make_loss(args: argparse.Namespace) -> LossModel:
         return LossModel(p=args.loss, seed=args.loss_seed)
     except ValueError as e:
         raise UsageError(f"--loss: {e}") from None
+
+
+SETTING_NAMES = setting_names()
+"""The --param names for the commands' --help epilogs."""

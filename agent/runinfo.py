@@ -7,38 +7,87 @@ in-process runner writes the same messages, so both bodies record alike.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any
+
 from agent.settings import Settings
 from swarm.loss import LossModel
 from swarm.messages import Message, run_event
 from swarm.transport import TransportStats
 
 
-def loss_info(loss: LossModel) -> dict:
-    return {"p": loss.p, "seed": loss.seed, "kinds": sorted(loss.kinds)}
+@dataclass(frozen=True)
+class RunInputs:
+    """What a run is a function of, besides its scenario: written by every robot when it
+    starts, read back by the report, and the head of result.json."""
+
+    policy: str
+    settings: Settings
+    max_iters: int
+    n_robots: int
+    seed: int
+    loss: LossModel = field(default_factory=LossModel)
+    policy_params: dict[str, Any] = field(default_factory=dict)  # every tunable, by -p name
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "policy": self.policy,
+            "policy_params": dict(self.policy_params),
+            "settings": self.settings.to_dict(),
+            "max_iters": self.max_iters,
+            "n_robots": self.n_robots,
+            "seed": self.seed,
+            "loss": self.loss.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, info: Any) -> RunInputs:
+        """The inverse of :meth:`to_dict`, for untrusted input: ValueError (or KeyError,
+        TypeError) when anything is off."""
+        policy, max_iters, n, seed = (
+            info["policy"],
+            info["max_iters"],
+            info["n_robots"],
+            info["seed"],
+        )
+        if not isinstance(policy, str) or len(policy) > 64:
+            raise ValueError("start event: bad policy")
+        for v in (max_iters, n, seed):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError("start event: bad count")
+        if max_iters < 1 or n < 1:
+            raise ValueError("start event: bad count")
+        return cls(
+            policy=policy,
+            settings=Settings.from_dict(info["settings"]),
+            max_iters=max_iters,
+            n_robots=n,
+            seed=seed,
+            loss=LossModel.from_dict(info["loss"]),
+            policy_params=_plain_params(info["policy_params"]),
+        )
 
 
-def start_event(
-    robot: int,
-    *,
-    policy: str,
-    settings: Settings,
-    max_iters: int,
-    n_robots: int,
-    seed: int,
-    loss: LossModel,
-) -> Message:
-    return run_event(
-        robot,
-        "start",
-        {
-            "policy": policy,
-            "settings": settings.to_dict(),
-            "max_iters": max_iters,
-            "n_robots": n_robots,
-            "seed": seed,
-            "loss": loss_info(loss),
-        },
+def _plain_params(d: Any) -> dict[str, Any]:
+    """A small flat map of names to plain values, as :func:`agent.params.tunables` gives."""
+    scalar = (bool, int, float, str, type(None))
+    ok = isinstance(d, dict) and len(d) <= 256
+    ok = ok and all(
+        isinstance(k, str)
+        and len(k) <= 64
+        and (
+            isinstance(v, scalar)
+            or (isinstance(v, list) and len(v) <= 16 and all(isinstance(x, scalar) for x in v))
+        )
+        for k, v in d.items()
     )
+    if not ok:
+        raise ValueError("start event: bad policy_params")
+    return dict(d)
+
+
+def start_event(robot: int, inputs: RunInputs) -> Message:
+    return run_event(robot, "start", inputs.to_dict())
 
 
 def finish_event(robot: int, iterations: int, stats: TransportStats) -> Message:

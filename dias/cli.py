@@ -16,6 +16,7 @@ from pathlib import Path
 from agent.brain import FieldUnavailable
 from agent.cli_args import (
     SETTING_NAMES,
+    Assignments,
     add_loss_arguments,
     add_run_arguments,
     make_loss,
@@ -26,7 +27,7 @@ from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
-from swarm.cliutil import make_out_dir, run_tool
+from swarm.cliutil import RunFailed, make_out_dir, run_tool
 from swarm.loss import LossModel
 from swarm.mcaplog import McapLog
 
@@ -106,12 +107,13 @@ def open_recording(path: Path) -> McapLog:
 def run(
     args: argparse.Namespace,
     scenario: Scenario,
-    settings: Settings,
+    config: tuple[Settings, Assignments],
     out: Path,
     loss: LossModel,
     recording: McapLog | None = None,
 ) -> str:
-    """Simulate, write the outputs and return the summary line."""
+    """Simulate with ``config`` (the robot settings and the policy's -p overrides), write the
+    outputs and return the summary line."""
     from tqdm import tqdm
 
     bar = tqdm(
@@ -131,7 +133,8 @@ def run(
         result, log = simulate_with_log(
             scenario,
             policy=args.policy,
-            settings=settings,
+            settings=config[0],
+            params=config[1],
             seed=args.seed,
             max_iters=args.max_iters,
             loss=loss,
@@ -180,22 +183,16 @@ def sim_main(argv: list[str] | None = None) -> int:
 
     def body(args: argparse.Namespace) -> str:
         scenario = load_scenario(args)
-        settings = make_settings(args)
+        settings, params = make_settings(args, scenario)
         loss = make_loss(args)
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         try:
-            return run(args, scenario, settings, out, loss, recording)
+            return run(args, scenario, (settings, params), out, loss, recording)
         except (FieldUnavailable, OSError) as e:
             raise RunFailed(f"run failed: {e}") from None
 
-    return run_tool(
-        PROG, build_parser(), argv, body, bad_input=(ScenarioError,), failures=(RunFailed,)
-    )
-
-
-class RunFailed(RuntimeError):
-    """The simulation itself failed; the message is the one line printed."""
+    return run_tool(PROG, build_parser(), argv, body, bad_input=(ScenarioError,))
 
 
 if __name__ == "__main__":

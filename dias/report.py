@@ -14,6 +14,7 @@ MCAP, or a recording without the run events); every error is one line on stderr.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections import Counter
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from agent.estimate.grid import Grid
-from agent.settings import Settings
+from agent.runinfo import RunInputs
 from dias.cli import summary
 from dias.metrics import RunLog
 from dias.result import assemble_result, write_outputs
@@ -29,7 +30,6 @@ from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
 from swarm.cliutil import OneLineParser, make_out_dir, run_tool
 from swarm.codec import decode
-from swarm.loss import LossModel
 from swarm.mcaplog import MSGPACK, McapError, read_mcap
 from swarm.messages import (
     ESTIMATE,
@@ -74,12 +74,7 @@ class Recording:
     """A decoded recording: the run's inputs, its valid messages and what was skipped."""
 
     scenario: Scenario
-    seed: int
-    policy: str
-    settings: Settings
-    max_iters: int
-    loss: LossModel
-    n_robots: int
+    inputs: RunInputs  # the robots' start inputs, with the field's seed
     messages: list[Message]
     kinds: Counter[str]
     invalid: int
@@ -105,7 +100,7 @@ def load_recording(path: Path) -> Recording:
             invalid += 1
 
     scenario_ev: tuple[Scenario, int] | None = None
-    starts: dict[int, dict[str, Any]] = {}
+    starts: dict[int, RunInputs] = {}
     for msg, _ in decoded:
         if msg.kind != RUN:
             continue
@@ -115,7 +110,7 @@ def load_recording(path: Path) -> Recording:
             if event == "scenario" and msg.sender == FIELD and scenario_ev is None:
                 scenario_ev = _scenario(info)
             elif event == "start" and msg.sender != FIELD:
-                starts.setdefault(msg.sender, _start(info))
+                starts.setdefault(msg.sender, RunInputs.from_dict(info))
         except (InvalidMessage, ScenarioError, KeyError, TypeError, ValueError):
             invalid += 1
     if scenario_ev is None:
@@ -126,12 +121,12 @@ def load_recording(path: Path) -> Recording:
     start = starts[min(starts)]
     if any(s != start for s in starts.values()):
         notes.append("robots disagree on their start inputs; using robot " + str(min(starts)))
-    n = start["n_robots"]
+    n = start.n_robots
     if scenario.n_robots < n:
         raise ReportError(
             f"{path}: the scenario has {scenario.n_robots} robot starts, the robots say {n}"
         )
-    settings: Settings = start["settings"]
+    settings = start.settings
     scenario = effective_scenario(scenario.with_robots(n), settings)
 
     grid_n = Grid(scenario.map, settings.grid_size).n
@@ -151,14 +146,11 @@ def load_recording(path: Path) -> Recording:
             continue
         messages.append(m)
     wall_s = (max(times) - min(times)) / 1e9 if times else None
+    if seed != start.seed:
+        notes.append(f"the field's seed is {seed}, the robots' {start.seed}; using the field's")
     return Recording(
         scenario=scenario,
-        seed=seed,
-        policy=start["policy"],
-        settings=settings,
-        max_iters=start["max_iters"],
-        loss=start["loss"],
-        n_robots=n,
+        inputs=dataclasses.replace(start, seed=seed),
         messages=messages,
         kinds=kinds,
         invalid=invalid,
@@ -174,44 +166,12 @@ def _scenario(info: dict[str, Any]) -> tuple[Scenario, int]:
     return Scenario.from_dict(info["scenario"], "scenario event"), seed
 
 
-def _start(info: dict[str, Any]) -> dict[str, Any]:
-    policy, max_iters, n = info["policy"], info["max_iters"], info["n_robots"]
-    if not isinstance(policy, str):
-        raise ValueError("start event: bad policy")
-    for v in (max_iters, n):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError("start event: bad count")
-    return {
-        "policy": policy,
-        "settings": Settings.from_dict(info["settings"]),
-        "max_iters": max_iters,
-        "n_robots": n,
-        "loss": _loss(info["loss"]),
-    }
-
-
-def _loss(d: dict[str, Any]) -> LossModel:
-    """The inverse of agent.runinfo.loss_info."""
-    kinds = d["kinds"]
-    if not isinstance(kinds, list) or not all(isinstance(k, str) for k in kinds):
-        raise ValueError("start event: bad loss kinds")
-    return LossModel(p=float(d["p"]), seed=d["seed"], kinds=frozenset(kinds))
-
-
 def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
     """The result object of the recorded run (dias.result) and the filled RunLog."""
-    log = RunLog(rec.n_robots, Grid(rec.scenario.map, rec.settings.grid_size))
+    log = RunLog(rec.inputs.n_robots, Grid(rec.scenario.map, rec.inputs.settings.grid_size))
     for msg in rec.messages:
         log(msg)
-    result = assemble_result(
-        log,
-        rec.scenario,
-        policy=rec.policy,
-        settings=rec.settings,
-        seed=rec.seed,
-        max_iters=rec.max_iters,
-        loss=rec.loss,
-    )
+    result = assemble_result(log, rec.scenario, rec.inputs)
     if rec.wall_s is not None:
         result["timing"]["wall_s"] = rec.wall_s  # first to last message, from log times
     return result, log

@@ -11,37 +11,27 @@ import math
 from pathlib import Path
 from typing import Any
 
-from agent.runinfo import loss_info
-from agent.settings import Settings
+from agent.runinfo import RunInputs
 from dias.metrics import RunLog
 from fieldsim.scenario import Scenario
-from swarm.loss import LossModel
 
 SCHEMA = "dias.result/1"
 
 
-def assemble_result(
-    log: RunLog,
-    scenario: Scenario,
-    *,
-    policy: str,
-    settings: Settings,
-    seed: int,
-    max_iters: int,
-    loss: LossModel,
-) -> dict[str, Any]:
+def assemble_result(log: RunLog, scenario: Scenario, inputs: RunInputs) -> dict[str, Any]:
     """The run's inputs followed by its scores (``log.result``); ``scenario`` is the one the
     field served (with the settings' found radius).  ``timing.wall_s`` is the caller's."""
     return {
         "schema": SCHEMA,
-        "policy": policy,
+        "policy": inputs.policy,
+        "policy_params": dict(inputs.policy_params),
         "scenario": {"name": scenario.name, **scenario.to_dict()},
-        "seed": seed,
-        "max_iters": max_iters,
-        "found_rule": settings.found_rule,
-        "loss": loss_info(loss),
-        "settings": settings.to_dict(),
-        **log.result(scenario, max_iters),
+        "seed": inputs.seed,
+        "max_iters": inputs.max_iters,
+        "found_rule": inputs.settings.found_rule,
+        "loss": inputs.loss.to_dict(),
+        "settings": inputs.settings.to_dict(),
+        **log.result(scenario, inputs.max_iters),
     }
 
 

@@ -12,15 +12,16 @@ from __future__ import annotations
 import asyncio
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 from threadpoolctl import threadpool_limits
 
 from agent.brain import Brain
 from agent.estimate.grid import Grid
+from agent.params import tunables
 from agent.policies import make_policy
 from agent.policy import Policy
-from agent.runinfo import finish_event, start_event
+from agent.runinfo import RunInputs, finish_event, start_event
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.metrics import RunLog
 from dias.result import assemble_result
@@ -50,8 +51,12 @@ async def run_swarm(
     loss: LossModel | None = None,
     on_iteration: Callable[[int], None] | None = None,
     recorder: Callable[[Message], None] | None = None,
+    params: Iterable[tuple[str, str]] = (),
 ) -> tuple[dict, RunLog]:
     """Run one trial in process; return its scored result (see dias.metrics) and the log.
+
+    ``policy`` is a registered name, built with the ``params`` overrides
+    (``(name, raw value)`` pairs, as -p gives them), or a factory called once per robot.
 
     ``recorder`` sees every published message and, so that a recording alone can be scored,
     the same ``run`` events the Zenoh field and robots publish: the scenario
@@ -60,7 +65,11 @@ async def run_swarm(
     """
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
-    factory = (lambda: make_policy(policy, scenario)) if isinstance(policy, str) else policy
+    params = list(params)
+    if isinstance(policy, str):
+        factory: Callable[[], Policy] = lambda: make_policy(policy, scenario, params)  # noqa: E731
+    else:
+        factory = policy
     n = scenario.n_robots
     grid = Grid(scenario.map, settings.grid_size)
     log = RunLog(n, grid)
@@ -79,36 +88,27 @@ async def run_swarm(
         Brain(i, scenario.robot_starts[i], scenario.map, bus.endpoint(i), factory(), settings, seed)
         for i in range(n)
     ]
-    name = policy if isinstance(policy, str) else getattr(brains[0].policy, "name", "?")
+    name = policy if isinstance(policy, str) else brains[0].policy.name
+    inputs = RunInputs(
+        policy=name,
+        settings=settings,
+        max_iters=max_iters,
+        n_robots=n,
+        seed=seed,
+        loss=bus_loss,
+        policy_params=tunables(brains[0].policy),
+    )
     if recorder is not None:
         bus.observe(recorder)
         recorder(scenario_event(scenario, seed))
         for i in range(n):
-            recorder(
-                start_event(
-                    i,
-                    policy=name,
-                    settings=settings,
-                    max_iters=max_iters,
-                    n_robots=n,
-                    seed=seed,
-                    loss=bus_loss,
-                )
-            )
+            recorder(start_event(i, inputs))
     started = time.perf_counter()
     iterations = await _run_all(brains, max_iters)
     if recorder is not None:
         for i, brain in enumerate(brains):
             recorder(finish_event(i, iterations[i], brain.transport.stats))
-    result = assemble_result(
-        log,
-        scenario,
-        policy=name,
-        settings=settings,
-        seed=seed,
-        max_iters=max_iters,
-        loss=bus_loss,
-    )
+    result = assemble_result(log, scenario, inputs)
     result["timing"]["wall_s"] = time.perf_counter() - started
     return result, log
 

@@ -11,7 +11,7 @@ import pytest
 from numpy.polynomial.legendre import leggauss
 from threadpoolctl import threadpool_limits
 
-from agent.control.basis import CosineBasis
+from agent.control.basis import CosineBasis, density_coefficients
 from agent.estimate.grid import Grid
 
 
@@ -120,7 +120,9 @@ def test_coefficients_on_cell_centres_are_exact(normalise: bool) -> None:
     c = (np.arange(n) + 0.5) / n
     gx, gy = np.meshgrid(c, c)
     pts = np.column_stack([gx.ravel(), gy.ravel()])
-    coef = basis.coefficients(_shape_density(pts) * 7.3, pts)  # scale is normalised away
+    coef = density_coefficients(
+        _shape_density(pts) * 7.3, basis.values(pts)
+    )  # scale is normalised away
     np.testing.assert_allclose(coef, _analytic_coefficients(basis), atol=1e-12)
 
 
@@ -128,11 +130,11 @@ def test_coefficients_on_decision_grid() -> None:
     # the project's grid includes both edges: the plain sum is off by O(1/N)
     basis = CosineBasis(modes=6)
     grid = Grid(bounds=((0.0, 1.0), (0.0, 1.0)), size=100)
-    coef = basis.coefficients(_shape_density(grid.points), grid.points)
+    coef = density_coefficients(_shape_density(grid.points), basis.values(grid.points))
     np.testing.assert_allclose(coef, _analytic_coefficients(basis), atol=4.0 / grid.size)
     # and it converges: a finer grid is closer
     fine = Grid(bounds=((0.0, 1.0), (0.0, 1.0)), size=300)
-    coef_fine = basis.coefficients(_shape_density(fine.points), fine.points)
+    coef_fine = density_coefficients(_shape_density(fine.points), basis.values(fine.points))
     err = np.abs(coef - _analytic_coefficients(basis)).max()
     err_fine = np.abs(coef_fine - _analytic_coefficients(basis)).max()
     assert err_fine < 0.5 * err
@@ -144,7 +146,7 @@ def test_coefficients_of_zero_density_are_uniform() -> None:
     c = (np.arange(n) + 0.5) / n
     gx, gy = np.meshgrid(c, c)
     pts = np.column_stack([gx.ravel(), gy.ravel()])
-    coef = basis.coefficients(np.zeros(len(pts)), pts)
+    coef = density_coefficients(np.zeros(len(pts)), basis.values(pts))
     expected = np.zeros(len(basis.k))
     expected[0] = 1.0
     np.testing.assert_allclose(coef, expected, atol=1e-12)
@@ -191,6 +193,6 @@ def test_authors_weights_reproduce_unnormalised_metric() -> None:
     c_raw, i_raw = cos.mean(axis=0), density @ dens_cos / density.sum()
     expected = float((np.exp(-0.8 * np.hypot(k1, k2)) * (c_raw - i_raw) ** 2).sum())
     c = basis.values(traj).mean(axis=0)
-    i = basis.coefficients(density, pts)
+    i = density_coefficients(density, basis.values(pts))
     got = float((basis.weights("authors") * (c - i) ** 2).sum())
     assert got == pytest.approx(expected, rel=1e-12)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.control.basis import CosineBasis
+from agent.control.basis import CosineBasis, density_coefficients
 from agent.control.dynamics import DoubleIntegrator
 from agent.control.ergodic import ErgodicController
 from agent.estimate.grid import Grid
@@ -20,7 +20,7 @@ TARGET = np.array([0.8, 0.8])
 
 def _target_coefficients(basis: CosineBasis) -> np.ndarray:
     density = np.exp(-((UNIT.points - TARGET) ** 2).sum(axis=1) / (2 * 0.08**2))
-    return basis.coefficients(density, UNIT.points)
+    return density_coefficients(density, basis.values(UNIT.points))
 
 
 def _metric(basis: CosineBasis, weights: np.ndarray, traj: np.ndarray, i_k: np.ndarray) -> float:

@@ -98,7 +98,7 @@ def test_fit_reaches_sklearn_multistart_optimum(seed: int) -> None:
     assert ours >= ref_lml - 1e-3 * abs(ref_lml)
     # the reported value is the LML at the fitted theta
     assert gp.log_marginal_likelihood == pytest.approx(ours, rel=1e-8, abs=1e-8)
-    ell = gp.hyperparameters["length_scale"]
+    ell = gp.kernel.get_params()["k1__k2__length_scale"]
     assert 0.5 - 1e-9 <= ell <= 2.0 + 1e-9
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from agent.control.dynamics import DoubleIntegrator, position, velocity
+from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
 
 DYN = DoubleIntegrator()
@@ -62,8 +62,6 @@ def test_step_matches_closed_form() -> None:
         [0.2 + 0.1 * 0.8 * 0.5, 0.3 + 0.1 * 0.8 * -0.4, 0.5 + 0.1 * 0.6, -0.4 + 0.1 * 0.3]
     )
     assert np.array_equal(out, expected)
-    assert np.array_equal(position(out), expected[:2])
-    assert np.array_equal(velocity(out), expected[2:])
 
 
 def test_step_clips_before_integrating() -> None:
@@ -106,14 +104,6 @@ def test_clip_control() -> None:
 
 
 # --- MPC ------------------------------------------------------------------------------------
-
-
-def test_prediction_matrices_match_rollout() -> None:
-    mpc = SeekingMPC(DYN)
-    rng = np.random.default_rng(5)
-    s0 = np.array([0.4, 0.2, 0.3, -0.1])
-    controls = np.array([DYN.clip_control(u) for u in rng.normal(size=(mpc.horizon, 2))])
-    assert np.allclose(mpc.predict(s0, controls), DYN.rollout(s0, controls), atol=1e-14)
 
 
 def test_respects_input_bound() -> None:

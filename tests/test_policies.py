@@ -8,10 +8,12 @@ import math
 import numpy as np
 import pytest
 
+from agent.params import tunables
 from agent.policies import POLICIES, make_policy
 from agent.policies.doss import DossPolicy
 from agent.policies.gmes import GmesPolicy
-from agent.policies.oracle import greedy_split, split_sources, tour_lengths
+from agent.policies.oracle import greedy_split, split_sources
+from agent.policy import SHARING, Decision, RobotView
 from dias.sim import simulate
 from fieldsim import paper_trial
 from swarm.messages import MODES
@@ -63,6 +65,14 @@ def test_oracle_finds_everything_faster_than_dias(set_name: str, trial: int) -> 
     assert oracle["iterations"] < dias["iterations"]
 
 
+def _tour_lengths(split: list, sources: list, starts: list) -> list[float]:
+    """Each robot's straight-line tour from its start through its sources, in order."""
+    return [
+        sum(math.dist(a, b) for a, b in itertools.pairwise([start, *(sources[k] for k in tour)]))
+        for start, tour in zip(starts, split, strict=True)
+    ]
+
+
 def _brute_force_longest(sources: list, starts: list) -> float:
     """Independent reference: every assignment, every order, the smallest longest tour."""
     best = math.inf
@@ -84,7 +94,7 @@ def test_oracle_split_on_an_obvious_case() -> None:
     sources = [(1.0, 1.0), (2.0, 1.0), (9.0, 1.0), (8.0, 1.0)]
     split = split_sources(sources, starts)
     assert split == [(0, 1), (2, 3)]
-    assert max(tour_lengths(split, sources, starts)) == pytest.approx(
+    assert max(_tour_lengths(split, sources, starts)) == pytest.approx(
         _brute_force_longest(sources, starts)
     )
 
@@ -96,7 +106,7 @@ def test_oracle_split_minimises_the_longest_tour() -> None:
         sources = [tuple(p) for p in rng.uniform(0, 10, (5, 2))]
         split = split_sources(sources, starts)
         assert sorted(k for tour in split for k in tour) == list(range(5))
-        assert max(tour_lengths(split, sources, starts)) == pytest.approx(
+        assert max(_tour_lengths(split, sources, starts)) == pytest.approx(
             _brute_force_longest(sources, starts)
         )
         assert split_sources(sources, starts) == split  # every robot computes the same
@@ -114,3 +124,78 @@ def test_greedy_split_covers_every_source_once() -> None:
 def test_greedybo_finds_every_source_on_paper3_trial0() -> None:
     r = simulate(paper_trial("paper3", 0), policy="greedybo", max_iters=400)
     assert r["all_found"] is True, f"GreedyBO stopped at {r['iterations']} iterations"
+
+
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_each_policy_declares_what_it_needs_and_its_tunables_round_trip(name: str) -> None:
+    sc = paper_trial("paper3", 0)
+    policy = make_policy(name, sc)
+    assert policy.share_samples in SHARING
+    assert callable(policy.model) and policy.mpc.horizon >= 1
+    params = tunables(policy)
+    assert params, "every policy has tunables reachable from -p"
+    # every tunable can be set by name from a string, and comes back as it was set
+    for key, value in params.items():
+        raw = ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+        assert tunables(make_policy(name, sc, [(key, raw)]))[key] == value
+    bumped = {k: v for k, v in params.items() if isinstance(v, int) and not isinstance(v, bool)}
+    key = sorted(bumped)[0]
+    assert tunables(make_policy(name, sc, [(key, str(bumped[key] + 1))]))[key] == bumped[key] + 1
+
+
+def test_unknown_or_bad_policy_parameters_fail_when_built() -> None:
+    with pytest.raises(
+        ValueError, match=r"policy greedybo has no parameter 'beta' \(it has: ucb_beta"
+    ):
+        make_policy("greedybo", params=[("beta", "3")])
+    with pytest.raises(ValueError, match="mpc: horizon must be an integer >= 1"):
+        make_policy("dias", params=[("mpc.horizon", "0")])
+    with pytest.raises(ValueError, match="dias: alpha must be a finite number"):
+        make_policy("dias", params=[("alpha", "inf")])
+    with pytest.raises(ValueError, match="gmes search: steps must be an integer >= 0"):
+        make_policy("dias_gmes", params=[("seeker.search.steps", "-1")])
+
+
+class _Snoop:
+    """A policy that records what it was handed and tries to reach past its view."""
+
+    name = "snoop"
+    share_samples = "cell"
+    model = DossPolicy.model
+    mpc = DossPolicy().mpc
+
+    def __init__(self) -> None:
+        self.seen: list[str] = []
+
+    def attach(self, view) -> None:
+        self.seen.append(type(view).__name__)
+
+    def local_coefficients(self, view, t):
+        return None
+
+    def decide(self, view, t, averaged):
+        public = {n for n in dir(view) if not n.startswith("_")}
+        promised = {n for n in dir(RobotView) if not n.startswith("_")}
+        self.seen.extend(sorted(public ^ promised))  # exactly the protocol's names, no more
+        for array in (view.mean, view.std, view.cell):
+            with pytest.raises(ValueError, match="read-only"):
+                array[0] = 1
+        with pytest.raises(TypeError):
+            view.known[99] = (0.0, 0.0)  # type: ignore[index]
+        return Decision("seeking", target=None)
+
+    def after_move(self, view, t, decision) -> None:
+        pass
+
+
+def test_a_policy_sees_a_read_only_view_not_the_brain() -> None:
+    snoops: list[_Snoop] = []
+    r = simulate(
+        paper_trial("paper3", 0), policy=lambda: snoops.append(_Snoop()) or snoops[-1], max_iters=3
+    )
+    assert r["iterations_run"] == 3
+    for s in snoops:
+        assert s.seen == ["_View"], s.seen  # the view was all it got, and nothing past it
+    # with no target the brain holds the robot where it is (MPC to its own position)
+    for traj in r["trajectories"]:
+        assert np.hypot(*(np.array(traj[-1]) - np.array(traj[0]))) < 1e-9

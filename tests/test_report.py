@@ -8,12 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from agent.runinfo import start_event
+from agent.runinfo import RunInputs, start_event
 from agent.settings import Settings
 from dias.cli import sim_main
 from dias.report import main as report_main
 from swarm.codec import decode, encode
-from swarm.loss import LossModel
 from swarm.mcaplog import McapLog, read_mcap
 from swarm.messages import Message, run_event_info
 
@@ -97,9 +96,10 @@ def _state(sender: int = 0) -> bytes:
 
 
 def _start() -> bytes:
-    msg = start_event(
-        0, policy="dias", settings=Settings(), max_iters=5, n_robots=1, seed=0, loss=LossModel()
+    inputs = RunInputs(
+        "dias", Settings(), max_iters=5, n_robots=1, seed=0, policy_params={"beta": 2.0}
     )
+    msg = start_event(0, inputs)
     return encode(msg)
 
 
@@ -140,3 +140,32 @@ def _mcap(path: Path, payloads: list[bytes]) -> None:
     with McapLog(path) as log:
         for i, data in enumerate(payloads):
             log.write(f"dias/x/robot/0/m{i}", data, i + 1)
+
+
+def test_run_inputs_round_trip_and_reject_what_a_robot_never_writes() -> None:
+    from agent.params import tunables
+    from agent.policies import make_policy
+    from swarm.loss import LossModel
+
+    inputs = RunInputs(
+        "greedybo",
+        Settings().with_overrides([("gp.max_iter", "7")]),
+        max_iters=50,
+        n_robots=4,
+        seed=3,
+        loss=LossModel(p=0.25, seed=9),
+        policy_params=tunables(make_policy("greedybo", params=[("mpc.horizon", "12")])),
+    )
+    back = RunInputs.from_dict(json.loads(json.dumps(inputs.to_dict())))
+    assert back == inputs and back.policy_params["mpc.horizon"] == 12
+    for key, bad in [
+        ("max_iters", 0),
+        ("n_robots", True),
+        ("seed", -1),
+        ("policy", 7),
+        ("policy_params", {"x" * 65: 1}),
+        ("policy_params", {"a": {"nested": 1}}),
+        ("policy_params", {str(i): i for i in range(300)}),
+    ]:
+        with pytest.raises((ValueError, TypeError)):
+            RunInputs.from_dict({**inputs.to_dict(), key: bad})

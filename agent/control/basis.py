@@ -14,6 +14,9 @@ from functools import cached_property
 
 import numpy as np
 
+WEIGHTS = ("paper", "authors")
+"""The metric weights lambda_k: the paper's Sobolev weights or the authors' exponential."""
+
 
 @dataclass(frozen=True)
 class CosineBasis:
@@ -75,9 +78,11 @@ class CosineBasis:
         g2 = -self._omega[None, :, 1] * np.cos(a1) * np.sin(a2)
         return np.stack([g1, g2], axis=-1) / self.h[None, :, None]
 
-    def coefficients(self, density: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """Fourier coefficients of a density given on grid ``points`` (normalised to sum 1)."""
-        p = np.asarray(density, dtype=float)
-        total = p.sum()
-        p = p / total if total > 0 else np.full(len(p), 1.0 / len(p))
-        return p @ self.values(points)
+
+def density_coefficients(density: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Fourier coefficients of a density sampled at points whose basis values are ``values``
+    (``basis.values(points)``); normalised to sum 1, a zero density counts as uniform."""
+    p = np.asarray(density, dtype=float)
+    total = p.sum()
+    p = p / total if total > 0 else np.full(len(p), 1.0 / len(p))
+    return p @ values

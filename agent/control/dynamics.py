@@ -18,16 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def position(state: np.ndarray) -> np.ndarray:
-    """Position part ``(px, py)`` of a state (a view, not a copy)."""
-    return np.asarray(state)[..., :2]
-
-
-def velocity(state: np.ndarray) -> np.ndarray:
-    """Velocity part ``(vx, vy)`` of a state (a view, not a copy)."""
-    return np.asarray(state)[..., 2:4]
-
-
 @dataclass(frozen=True)
 class DoubleIntegrator:
     """Discrete double integrator ``s_next = A s + B u`` with a 2-norm input bound."""

@@ -27,14 +27,27 @@ import numpy as np
 
 from agent.control.basis import CosineBasis
 from agent.control.dynamics import DoubleIntegrator
+from agent.params import non_negative, positive, whole
 
 
 @dataclass(frozen=True)
 class ErgodicSettings:
+    """Receding horizon (steps), control weight, and the map-edge barrier's weight and
+    margin (unit square)."""
+
     horizon: int = 15
     r: float = 0.01
     barrier_weight: float = 100.0
     barrier_margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        whole("ergodic", 1, horizon=self.horizon)
+        positive("ergodic", r=self.r)
+        non_negative("ergodic", barrier_weight=self.barrier_weight)
+        if not 0 <= self.barrier_margin < 0.5:
+            raise ValueError(
+                f"ergodic: barrier_margin must be in [0, 0.5), got {self.barrier_margin!r}"
+            )
 
 
 class ErgodicController:

@@ -9,16 +9,31 @@ up once; each call only updates the linear cost term.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import osqp
 from scipy import sparse
 
 from agent.control.dynamics import DoubleIntegrator
+from agent.params import positive, whole
 
 # Fallback proportional-derivative gains. With p'' = velocity_gain * u (0.8), kp = kd = 5
 # gives natural frequency 2 rad/s and critical damping, before saturation.
 _FALLBACK_KP = 5.0
 _FALLBACK_KD = 5.0
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """What a policy asks of the brain's seeking controller: horizon and control weight."""
+
+    horizon: int = 10
+    r: float = 0.01
+
+    def __post_init__(self) -> None:
+        whole("mpc", 1, horizon=self.horizon)
+        positive("mpc", r=self.r)
 
 
 class SeekingMPC:
@@ -82,8 +97,6 @@ class SeekingMPC:
             phi[rows] = a_pow[k]
             for j in range(k):
                 gamma[rows, 2 * j : 2 * j + 2] = a_pow[k - 1 - j] @ b
-        self._phi = phi
-        self._gamma = gamma
 
         w = np.tile(np.array([q, q, q_velocity, q_velocity]), horizon)
         gw = gamma.T * w  # Gamma^T W
@@ -172,12 +185,6 @@ class SeekingMPC:
     def __call__(self, state: np.ndarray, target: np.ndarray) -> np.ndarray:
         """First control ``u_0`` of the plan, shape ``(2,)``, with ``||u|| <= u_max``."""
         return self.plan(state, target)[0]
-
-    def predict(self, state: np.ndarray, controls: np.ndarray) -> np.ndarray:
-        """Predicted states ``(H, 4)`` under ``controls`` via the prediction matrices."""
-        s = np.asarray(state, dtype=float).reshape(4)
-        u = np.asarray(controls, dtype=float).reshape(-1)
-        return (self._phi @ s + self._gamma @ u).reshape(self.horizon, 4)
 
     def _fallback(self, state: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Saturated PD toward the target: crude but always defined."""

@@ -38,12 +38,18 @@ from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
+from agent.params import non_negative, positive, whole
+
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
 
 @dataclass(frozen=True)
 class GPSettings:
-    """Hyperparameter model and fitting budget (defaults follow the authors' bounds)."""
+    """Hyperparameter model and fitting budget.
+
+    The length-scale and signal bounds are the authors'; the noise bound is not:
+    they kept scikit-learn's lower bound of 1e-5, this allows 1e-8 (docs/algorithm.md).
+    """
 
     length_scale: float = 1.0
     length_scale_bounds: tuple[float, float] = (0.5, 2.0)
@@ -56,6 +62,22 @@ class GPSettings:
     restart_every: int = 10
     restart_length_scales: tuple[float, ...] = (0.5, 1.0, 2.0)
     max_samples: int = 300  # 0: no cap (see agent.brain.Brain.estimate)
+
+    def __post_init__(self) -> None:
+        positive("gp", length_scale=self.length_scale, signal_variance=self.signal_variance)
+        positive("gp", noise_variance=self.noise_variance)
+        non_negative("gp", jitter=self.jitter)
+        whole("gp", 1, max_iter=self.max_iter, restart_every=self.restart_every)
+        whole("gp", 0, max_samples=self.max_samples)
+        for name in ("length_scale_bounds", "signal_variance_bounds", "noise_variance_bounds"):
+            bounds = getattr(self, name)
+            if len(bounds) != 2:
+                raise ValueError(f"gp: {name} must be two numbers lo,hi, got {bounds!r}")
+            positive("gp", **{f"{name} lo": bounds[0], f"{name} hi": bounds[1]})
+            if not bounds[0] < bounds[1]:
+                raise ValueError(f"gp: {name} must have lo < hi, got {bounds!r}")
+        for ell in self.restart_length_scales:
+            positive("gp", restart_length_scales=ell)
 
 
 def make_kernel(s: GPSettings) -> Kernel:
@@ -155,16 +177,6 @@ class GaussianProcess:
         self._kinv = linv.T @ linv
 
     # -- prediction --------------------------------------------------------------
-    @property
-    def hyperparameters(self) -> dict[str, float]:
-        """sigma_f^2, length scale and noise variance of the current fit."""
-        p = self.kernel.get_params()
-        return {
-            "signal_variance": float(p["k1__k1__constant_value"]),
-            "length_scale": float(p["k1__k2__length_scale"]),
-            "noise_variance": float(p["k2__noise_level"]),
-        }
-
     def predict(self, P: np.ndarray, return_std: bool = False):
         """Posterior mean (and standard deviation) at points P, as scikit-learn defines them."""
         P = np.asarray(P, dtype=float).reshape(-1, 2)

@@ -1,7 +1,10 @@
-"""Policies by name, so a command line or a benchmark can pick one.
+"""The policies, one file each, and their registry by name.
 
 A factory takes the scenario, or None when the caller has none (a robot process
 sees the field only through messages); only the oracle needs it.
+:func:`make_policy` builds a fresh policy for one robot with ``-p``
+overrides applied to the policy's own constructor parameters
+(:mod:`agent.params`).
 
 Other installed packages add policies under the ``dias.policies`` entry-point
 group (``docs/plugins.md``); every command then offers them by name.  A
@@ -10,10 +13,11 @@ plug-in is imported only when it is asked for, and cannot shadow a built-in.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING
 
+from agent.params import with_overrides
 from agent.policies.dias import DiasPolicy
 from agent.policies.doss import DossPolicy
 from agent.policies.gmes import GmesPolicy, GmesSeeker
@@ -55,10 +59,16 @@ def installed_plugins() -> dict[str, Callable[..., Policy]]:
 POLICIES: dict[str, Callable[..., Policy]] = {**BUILTIN, **installed_plugins()}
 
 
-def make_policy(name: str, scenario: Scenario | None = None) -> Policy:
-    """A fresh policy for one robot; ``scenario`` is passed to factories that need it."""
+def make_policy(
+    name: str, scenario: Scenario | None = None, params: Iterable[tuple[str, str]] = ()
+) -> Policy:
+    """A fresh policy for one robot, with the ``(name, raw value)`` overrides applied;
+    ``scenario`` is passed to factories that need it.  ValueError for an unknown policy
+    or parameter, or a value its constructor rejects."""
     try:
         factory = POLICIES[name]
     except KeyError:
         raise ValueError(f"unknown policy {name!r} (choose from {', '.join(POLICIES)})") from None
-    return factory(scenario)
+    params = list(params)
+    policy = factory(scenario)
+    return with_overrides(policy, params, f"policy {name}") if params else policy

@@ -1,35 +1,43 @@
 """The DIAS policy: the paper's hybrid controller.
 
-Each iteration the robot looks for potential sources in its own Voronoi cell
-(strict local maxima of the GP mean whose lower confidence bound exceeds the
-decaying threshold tau(t)).  If there is one it seeks the most confident with
-MPC (exploitation); otherwise it runs multi-robot ergodic control on the
-expected information density (exploration).  The source-seeking target is a
-plug-in (:class:`LcbPeaks` by default), which is how DIAS_with_GMES differs
-from DIAS and nothing else.
+Each iteration after the warm-up the robot looks for a potential source in
+its own Voronoi cell: the strict local maxima of the GP mean, refined, whose
+lower confidence bound exceeds the decaying threshold tau(t), away from the
+sources already declared and from the points where it got stuck.  The
+source-seeking module (a :class:`~agent.policy.TargetProvider`) turns that
+peak into a target, which the robot seeks by MPC (exploitation); with no
+target it runs multi-robot ergodic control on the expected information
+density (exploration).  DIAS_with_GMES differs from DIAS in its seeker alone.
+
+Where the paper and the authors' code disagree the choice is a parameter:
+
+=================  ========================  ========================  =========
+parameter          paper                     authors' code             default
+=================  ========================  ========================  =========
+``lcb_spread``     ``var`` (mu - beta s^2)   ``std`` (mu - beta s)     ``std``
+``eid_spread``     ``var`` (sqrt(s^2 + g))   ``std`` (sqrt(s + g))     ``std``
+``weights``        ``paper`` (1+|k|^2)^-3/2  ``authors`` exp(-0.8|k|)  ``paper``
+=================  ========================  ========================  =========
+
+The spreads default to the authors' because their figures were made with them
+(with ``var`` the LCB term is ~100x smaller and the threshold decides alone).
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.control.basis import CosineBasis
+from agent.control.basis import WEIGHTS, CosineBasis, density_coefficients
 from agent.control.ergodic import ErgodicController, ErgodicSettings
-from agent.control.mpc import SeekingMPC
+from agent.control.mpc import MpcSettings
+from agent.estimate.acquisition import SPREADS, lcb, spread
+from agent.estimate.gp import GaussianProcess
+from agent.estimate.grid import Grid
 from agent.estimate.peaks import candidate_peaks
-from agent.policy import Decision, TargetProvider
-
-if TYPE_CHECKING:
-    from agent.brain import Brain
-    from agent.estimate.grid import Grid
-
-
-def spread(std: np.ndarray | float, kind: str) -> np.ndarray | float:
-    """The paper's sigma^2 (``var``) or the authors' sigma (``std``)."""
-    return std if kind == "std" else np.square(std)
+from agent.params import finite, non_negative, one_of, positive, whole
+from agent.policy import Decision, RobotView, TargetProvider
 
 
 @lru_cache(maxsize=8)
@@ -40,102 +48,148 @@ def _grid_basis(grid: Grid, basis: CosineBasis) -> np.ndarray:
     return values
 
 
-class LcbPeaks:
-    """The paper's target: the candidate peak in the cell with the highest LCB above tau(t)."""
+class PeakSeeker:
+    """The paper's source-seeking module: seek the potential source itself."""
 
-    name = "lcb"
+    name = "peak"
 
-    def __init__(self) -> None:
-        self.stuck: list[np.ndarray] = []
-
-    def propose(self, brain: Brain, t: int) -> np.ndarray | None:
-        s = brain.settings
-        peaks = candidate_peaks(brain.grid, brain.mean, brain.cell)
-        peaks = [p for p in peaks if self._admissible(brain, p)]
-        if not peaks:
-            return None
-        pts = np.array(peaks)
-        mu, sd = brain.gp.predict(pts, return_std=True)
-        lcb = mu - s.beta * spread(sd, s.lcb_spread)
-        best = int(np.argmax(lcb))
-        return pts[best] if lcb[best] > s.tau(t) else None
-
-    def _admissible(self, brain: Brain, p: np.ndarray) -> bool:
-        s = brain.settings
-        near_found = any(
-            np.hypot(*(p - np.asarray(q))) < s.found_ignore_radius for q in brain.known.values()
-        )
-        near_stuck = any(np.hypot(*(p - q)) < s.stuck_radius for q in self.stuck)
-        return not (near_found or near_stuck)
-
-    def mark_stuck(self, point: np.ndarray) -> None:
-        self.stuck.append(np.asarray(point, dtype=float).copy())
+    def propose(self, view: RobotView, t: int, peak: np.ndarray | None) -> np.ndarray | None:
+        return peak
 
 
 class DiasPolicy:
     """Hybrid controller: LCB source identification, MPC seeking, ergodic active sensing."""
 
     name = "dias"
+    share_samples = "cell"
+    model = GaussianProcess
 
-    def __init__(self, seeker: TargetProvider | None = None) -> None:
-        self.seeker = seeker if seeker is not None else LcbPeaks()
+    def __init__(
+        self,
+        beta: float = 2.0,
+        lcb_spread: str = "std",
+        tau0: float = 0.15,
+        tau_decay: float = 0.002,
+        warmup: int = 5,
+        found_ignore_radius: float = 1.0,
+        stuck_step: float = 0.1,
+        stuck_count: int = 3,
+        stuck_radius: float = 0.1,
+        alpha: float = 2.0,
+        eid_spread: str = "std",
+        modes: int = 10,
+        weights: str = "paper",
+        ergodic: ErgodicSettings = ErgodicSettings(),
+        mpc: MpcSettings = MpcSettings(),
+        seeker: TargetProvider | None = None,
+    ) -> None:
+        """``beta``, ``lcb_spread``: the LCB mu - beta * spread; ``tau0``, ``tau_decay``: the
+        threshold tau(t) = tau0 - tau_decay t; ``warmup``: iterations of pure exploration;
+        ``found_ignore_radius``: peaks this close to a declared source are not candidates;
+        a seeking step shorter than ``stuck_step`` ``stuck_count`` times running marks the
+        position stuck, and peaks within ``stuck_radius`` of it are ignored; ``alpha``,
+        ``eid_spread``: the EID's exploration weight and spread; ``modes`` x ``modes``
+        cosine modes with ``weights`` lambda_k; ``seeker``: the source-seeking module
+        (default: the peak itself)."""
+        positive("dias", beta=beta, alpha=alpha)
+        non_negative("dias", tau_decay=tau_decay, found_ignore_radius=found_ignore_radius)
+        non_negative("dias", stuck_step=stuck_step, stuck_radius=stuck_radius)
+        finite("dias", tau0=tau0)
+        whole("dias", 0, warmup=warmup)
+        whole("dias", 1, stuck_count=stuck_count, modes=modes)
+        one_of("dias", "lcb_spread", lcb_spread, SPREADS)
+        one_of("dias", "eid_spread", eid_spread, SPREADS)
+        one_of("dias", "weights", weights, WEIGHTS)
+        self.beta = beta
+        self.lcb_spread = lcb_spread
+        self.tau0 = tau0
+        self.tau_decay = tau_decay
+        self.warmup = warmup
+        self.found_ignore_radius = found_ignore_radius
+        self.stuck_step = stuck_step
+        self.stuck_count = stuck_count
+        self.stuck_radius = stuck_radius
+        self.alpha = alpha
+        self.eid_spread = eid_spread
+        self.modes = modes
+        self.weights = weights
+        self.ergodic = ergodic
+        self.mpc = mpc
+        self.seeker = seeker if seeker is not None else PeakSeeker()
 
-    def attach(self, brain: Brain) -> None:
-        s = brain.settings
-        self.basis = CosineBasis(s.modes, (1.0, 1.0))
-        self.grid_basis = _grid_basis(brain.grid, self.basis)
+    def tau(self, t: int) -> float:
+        """The decaying source threshold tau(t)."""
+        return self.tau0 - self.tau_decay * t
+
+    def attach(self, view: RobotView) -> None:
+        self.basis = CosineBasis(self.modes, (1.0, 1.0))
+        self.grid_basis = _grid_basis(view.grid, self.basis)
         self.uniform = self.grid_basis.mean(axis=0)
-        self.ergodic = ErgodicController(
-            self.basis,
-            self.basis.weights(s.weights),
-            brain.dynamics,
-            ErgodicSettings(s.ergodic_horizon, s.ergodic_r, s.barrier_weight),
+        self.controller = ErgodicController(
+            self.basis, self.basis.weights(self.weights), view.dynamics, self.ergodic
         )
-        self.mpc = SeekingMPC(brain.dynamics, horizon=s.mpc_horizon, r=s.mpc_r)
         self.gamma = 0.0
         self.short_steps = 0
+        self.stuck: list[np.ndarray] = []
         self.n = len(self.basis.k)
 
+    # -- potential source identification -------------------------------------------
+    def potential_source(self, view: RobotView, t: int) -> np.ndarray | None:
+        """The admissible peak of the cell with the highest LCB, if it exceeds tau(t)."""
+        peaks = [
+            p for p in candidate_peaks(view.grid, view.mean, view.cell) if self._admissible(view, p)
+        ]
+        if not peaks:
+            return None
+        pts = np.array(peaks)
+        bound = lcb(*view.model.predict(pts, return_std=True), self.beta, self.lcb_spread)
+        best = int(np.argmax(bound))
+        return pts[best] if bound[best] > self.tau(t) else None
+
+    def _admissible(self, view: RobotView, p: np.ndarray) -> bool:
+        near_found = any(
+            np.hypot(*(p - np.asarray(q))) < self.found_ignore_radius for q in view.known.values()
+        )
+        near_stuck = any(np.hypot(*(p - q)) < self.stuck_radius for q in self.stuck)
+        return not (near_found or near_stuck)
+
     # -- active sensing: EID coefficients and trajectory statistics ---------------
-    def eid(self, brain: Brain) -> np.ndarray:
+    def eid(self, view: RobotView) -> np.ndarray:
         """Expected information density I(q) on the grid (Eq. 9), clipped at zero."""
-        s = brain.settings
         g = self.gamma
-        info = brain.mean + s.alpha * (np.sqrt(spread(brain.std, s.eid_spread) + g) - np.sqrt(g))
+        info = view.mean + self.alpha * (
+            np.sqrt(spread(view.std, self.eid_spread) + g) - np.sqrt(g)
+        )
         return np.maximum(info, 0.0)
 
-    def local_coefficients(self, brain: Brain, t: int) -> np.ndarray:
-        self.ergodic.record(brain.grid.to_unit(brain.position))
-        c_k = self.ergodic.predict(brain.state)
-        if t < brain.settings.warmup:
+    def local_coefficients(self, view: RobotView, t: int) -> np.ndarray:
+        self.controller.record(view.grid.to_unit(view.position))
+        c_k = self.controller.predict(view.state)
+        if t < self.warmup:
             i_k = self.uniform
         else:
-            density = self.eid(brain)
-            total = density.sum()
-            i_k = (density / total) @ self.grid_basis if total > 0 else self.uniform
+            i_k = density_coefficients(self.eid(view), self.grid_basis)
         return np.concatenate([c_k, i_k])
 
     # -- the hybrid controller ---------------------------------------------------
-    def decide(self, brain: Brain, t: int, averaged: np.ndarray | None) -> Decision:
+    def decide(self, view: RobotView, t: int, averaged: np.ndarray | None) -> Decision:
         assert averaged is not None
         c_bar, i_bar = averaged[: self.n], averaged[self.n :]
-        if t >= brain.settings.warmup:
-            target = self.seeker.propose(brain, t)
+        if t >= self.warmup:
+            target = self.seeker.propose(view, t, self.potential_source(view, t))
             if target is not None:
-                u = self.mpc(brain.state, brain.grid.to_unit(target))
-                return Decision("seeking", u, target)
-        mode = "warmup" if t < brain.settings.warmup else "sensing"
-        return Decision(mode, self.ergodic.control(c_bar, i_bar))
+                return Decision("seeking", target=target)
+        mode = "warmup" if t < self.warmup else "sensing"
+        return Decision(mode, u=self.controller.control(c_bar, i_bar))
 
-    def after_move(self, brain: Brain, t: int, decision: Decision) -> None:
-        s = brain.settings
-        _, sd = brain.gp.predict(brain.position[None, :], return_std=True)
-        self.gamma += float(spread(sd[0], s.eid_spread))
+    def after_move(self, view: RobotView, t: int, decision: Decision) -> None:
+        _, sd = view.model.predict(view.position[None, :], return_std=True)
+        self.gamma += float(spread(sd[0], self.eid_spread))
         if decision.mode != "seeking":
             self.short_steps = 0
             return
-        step = float(np.hypot(*(brain.position - brain.positions[brain.id])))
-        self.short_steps = self.short_steps + 1 if step < s.stuck_step else 0
-        if self.short_steps >= s.stuck_count and hasattr(self.seeker, "mark_stuck"):
-            self.seeker.mark_stuck(brain.position)
+        step = float(np.hypot(*(view.position - view.positions[view.id])))
+        self.short_steps = self.short_steps + 1 if step < self.stuck_step else 0
+        if self.short_steps >= self.stuck_count:
+            self.stuck.append(np.asarray(view.position, dtype=float).copy())
             self.short_steps = 0

@@ -8,14 +8,13 @@ suppressing a square around it.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from agent.control.mpc import MpcSettings
+from agent.estimate.acquisition import ucb
+from agent.params import whole
 from agent.policies.held_targets import HeldTargets
-
-if TYPE_CHECKING:
-    from agent.brain import Brain
+from agent.policy import RobotView
 
 
 def suppressed_top(grid_size: int, score: np.ndarray, n: int, radius: int = 5) -> list[int]:
@@ -47,12 +46,15 @@ class DossPolicy(HeldTargets):
         beta_min: float = 0.3,
         suppress_cells: int = 5,
         reach_radius: float = 0.5,
+        mpc: MpcSettings = MpcSettings(),
     ) -> None:
-        """beta(t) = max(0.3, 1 - 0.006 t), as in the authors' DoSS script and the notes."""
-        super().__init__(beta0, beta_decay, beta_min, reach_radius)
+        """beta(t) = max(0.3, 1 - 0.006 t), as in the authors' DoSS script and the notes;
+        each pick suppresses a square of ``suppress_cells`` grid cells either side."""
+        super().__init__(beta0, beta_decay, beta_min, reach_radius, mpc)
+        whole(self.name, 0, suppress_cells=suppress_cells)
         self.suppress_cells = suppress_cells
 
-    def points(self, brain: Brain, t: int, n: int) -> np.ndarray:
+    def points(self, view: RobotView, t: int, n: int) -> np.ndarray:
         """Top-n suppressed UCB (mu + beta * variance) grid points."""
-        ucb = brain.mean + self.beta(t) * np.square(brain.std)
-        return brain.grid.points[suppressed_top(brain.grid.size, ucb, n, self.suppress_cells)]
+        score = ucb(view.mean, view.std, self.beta(t), "var")
+        return view.grid.points[suppressed_top(view.grid.size, score, n, self.suppress_cells)]

@@ -21,17 +21,16 @@ DIAS_with_GMES (:class:`GmesSeeker`), in a box around DIAS's best peak.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from agent.control.mpc import MpcSettings
+from agent.estimate.acquisition import ucb
 from agent.estimate.untrained_gp import UntrainedGP, matern52, matern52_and_grad, noisy_gram
-from agent.policies.dias import LcbPeaks
+from agent.params import non_negative, positive, whole
 from agent.policies.held_targets import HeldTargets
-
-if TYPE_CHECKING:
-    from agent.brain import Brain
+from agent.policy import RobotView
 
 
 @dataclass(frozen=True)
@@ -44,6 +43,12 @@ class GmesSettings:
     lr: float = 0.01
     noise: float = 0.01
     local: int = 300  # samples nearest x* and the starts that the batch search conditions on
+
+    def __post_init__(self) -> None:
+        whole("gmes search", 1, candidates=self.candidates, local=self.local)
+        whole("gmes search", 0, steps=self.steps)
+        non_negative("gmes search", spread=self.spread, lr=self.lr)
+        positive("gmes search", noise=self.noise)
 
 
 class Information:
@@ -127,7 +132,7 @@ def batch_search(
     around it that carries the most information about f(x*), clipped to ``bounds``."""
     cands = rng.uniform(*box, size=(settings.candidates, 2))
     mu, sd = gp.predict(cands, return_std=True)
-    x_star = cands[int(np.argmax(mu + beta * np.square(sd)))]
+    x_star = cands[int(np.argmax(ucb(mu, sd, beta, "var")))]
     if size > 1:
         start = x_star + settings.spread * rng.standard_normal((size, 2))
     else:  # the authors' single-robot search starts at x* itself
@@ -158,27 +163,29 @@ class GmesPolicy(HeldTargets):
         beta0: float = 3.0,
         beta_decay: float = 0.02,
         beta_min: float = 0.4,
-        search: GmesSettings | None = None,
+        search: GmesSettings = GmesSettings(),
+        reach_radius: float = 0.5,
+        mpc: MpcSettings = MpcSettings(),
     ) -> None:
-        super().__init__(beta0, beta_decay, beta_min)
-        self.search = search or GmesSettings()
+        super().__init__(beta0, beta_decay, beta_min, reach_radius, mpc)
+        self.search = search
 
-    def points(self, brain: Brain, t: int, n: int) -> np.ndarray:
-        gp = brain.gp
+    def points(self, view: RobotView, t: int, n: int) -> np.ndarray:
+        gp = view.model
         assert isinstance(gp, UntrainedGP)
-        box = map_box(brain)
-        rng = draw_rng(brain.seed, t)
+        box = map_box(view)
+        rng = draw_rng(view.seed, t)
         return batch_search(gp, rng, box, box, n, self.beta(t), self.search)[1]
 
 
-def map_box(brain: Brain) -> tuple[np.ndarray, np.ndarray]:
+def map_box(view: RobotView) -> tuple[np.ndarray, np.ndarray]:
     """The map as (lower corner, upper corner)."""
-    (x0, x1), (y0, y1) = brain.grid.bounds
+    (x0, x1), (y0, y1) = view.grid.bounds
     return np.array([x0, y0]), np.array([x1, y1])
 
 
 class GmesSeeker:
-    """DIAS_with_GMES's source-seeking module: GMES in a box around DIAS's best peak.
+    """DIAS_with_GMES's source-seeking module: GMES in a box around DIAS's potential source.
 
     As in the authors' combined robot: when DIAS's LCB test finds a peak, x* is
     the UCB best (beta = 3 - 0.0019 t) of random candidates within ``radius`` of
@@ -194,25 +201,22 @@ class GmesSeeker:
         radius: float = 1.0,
         beta0: float = 3.0,
         beta_decay: float = 0.0019,
-        search: GmesSettings | None = None,
+        search: GmesSettings = GmesSettings(),
     ) -> None:
-        self.peaks = LcbPeaks()
+        positive("gmes seeker", radius=radius)
+        non_negative("gmes seeker", beta0=beta0, beta_decay=beta_decay)
         self.radius = radius
         self.beta0 = beta0
         self.beta_decay = beta_decay
-        self.search = search or GmesSettings()
+        self.search = search
         self.gp = UntrainedGP()
 
-    def propose(self, brain: Brain, t: int) -> np.ndarray | None:
-        peak = self.peaks.propose(brain, t)
+    def propose(self, view: RobotView, t: int, peak: np.ndarray | None) -> np.ndarray | None:
         if peak is None:
             return None
-        self.gp.fit(brain.samples.X, brain.samples.y)
-        lo, hi = map_box(brain)
+        self.gp.fit(view.X, view.y)
+        lo, hi = map_box(view)
         box = (np.maximum(peak - self.radius, lo), np.minimum(peak + self.radius, hi))
-        rng = draw_rng(brain.seed, t, brain.id)
+        rng = draw_rng(view.seed, t, view.id)
         beta = self.beta0 - self.beta_decay * t
         return batch_search(self.gp, rng, box, (lo, hi), 1, beta, self.search)[1][0]
-
-    def mark_stuck(self, point: np.ndarray) -> None:
-        self.peaks.mark_stuck(point)

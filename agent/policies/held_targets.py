@@ -14,16 +14,13 @@ a robot declares a source it passes within d).
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.control.mpc import SeekingMPC
+from agent.control.mpc import MpcSettings
 from agent.estimate.untrained_gp import UntrainedGP
-from agent.policy import Decision
-
-if TYPE_CHECKING:
-    from agent.brain import Brain
+from agent.params import non_negative, positive
+from agent.policy import Decision, RobotView
 
 
 def minmax_assignment(robots: np.ndarray, targets: np.ndarray) -> tuple[int, ...]:
@@ -43,58 +40,63 @@ class HeldTargets:
     """Base of the shared-data baselines; a subclass supplies :meth:`points`."""
 
     name = "held-targets"
-    share_samples = "all"  # the brain sends every sample to every peer
+    share_samples = "all"  # every sample to every peer: all robots hold the same data
+    model = UntrainedGP
 
     def __init__(
-        self, beta0: float, beta_decay: float, beta_min: float, reach_radius: float = 0.5
+        self,
+        beta0: float,
+        beta_decay: float,
+        beta_min: float,
+        reach_radius: float = 0.5,
+        mpc: MpcSettings = MpcSettings(),
     ) -> None:
-        """UCB coefficient beta(t) = max(beta_min, beta0 - beta_decay t)."""
+        """UCB coefficient beta(t) = max(beta_min, beta0 - beta_decay t); a batch is held
+        until every robot is within ``reach_radius`` of its target."""
+        non_negative(self.name, beta0=beta0, beta_decay=beta_decay, beta_min=beta_min)
+        positive(self.name, reach_radius=reach_radius)
         self.beta0 = beta0
         self.beta_decay = beta_decay
         self.beta_min = beta_min
         self.reach_radius = reach_radius
+        self.mpc = mpc
 
-    def attach(self, brain: Brain) -> None:
-        s = brain.settings
-        brain.gp = UntrainedGP(s.gp)
-        self.mpc = SeekingMPC(brain.dynamics, horizon=s.mpc_horizon, r=s.mpc_r)
+    def attach(self, view: RobotView) -> None:
         self.targets: dict[int, np.ndarray] = {}
         self.history: list[tuple[int, dict[int, tuple[float, float]]]] = []  # (t, targets)
 
-    def local_coefficients(self, brain: Brain, t: int) -> None:
+    def local_coefficients(self, view: RobotView, t: int) -> None:
         return None  # no gossip: the shared data already gives every robot the same view
 
     def beta(self, t: int) -> float:
         return max(self.beta_min, self.beta0 - self.beta_decay * t)
 
-    def points(self, brain: Brain, t: int, n: int) -> np.ndarray:
+    def points(self, view: RobotView, t: int, n: int) -> np.ndarray:
         """``n`` target points (n x 2, metres) for the team; the same on every robot."""
         raise NotImplementedError
 
-    def arrived(self, brain: Brain) -> bool:
+    def arrived(self, view: RobotView) -> bool:
         """Whether every live robot is within ``reach_radius`` of its current target."""
-        if set(self.targets) != set(brain.positions):
+        if set(self.targets) != set(view.positions):
             return True
         return all(
-            np.hypot(*(brain.positions[j] - self.targets[j])) < self.reach_radius
-            for j in brain.positions
+            np.hypot(*(view.positions[j] - self.targets[j])) < self.reach_radius
+            for j in view.positions
         )
 
-    def draw_targets(self, brain: Brain, t: int) -> dict[int, np.ndarray]:
+    def draw_targets(self, view: RobotView, t: int) -> dict[int, np.ndarray]:
         """A new batch, min-max assigned to the live robots."""
-        ids = sorted(brain.positions)
-        pts = self.points(brain, t, len(ids))
-        robots = np.array([brain.positions[j] for j in ids])
+        ids = sorted(view.positions)
+        pts = self.points(view, t, len(ids))
+        robots = np.array([view.positions[j] for j in ids])
         perm = minmax_assignment(robots, pts)
         return {j: np.array(pts[perm[i]], dtype=float) for i, j in enumerate(ids)}
 
-    def decide(self, brain: Brain, t: int, averaged: np.ndarray | None) -> Decision:
-        if self.arrived(brain):
-            self.targets = self.draw_targets(brain, t)
+    def decide(self, view: RobotView, t: int, averaged: np.ndarray | None) -> Decision:
+        if self.arrived(view):
+            self.targets = self.draw_targets(view, t)
             self.history.append((t, {j: tuple(map(float, p)) for j, p in self.targets.items()}))
-        target = self.targets[brain.id]
-        u = self.mpc(brain.state, brain.grid.to_unit(target))
-        return Decision("seeking", u, target)
+        return Decision("seeking", target=self.targets[view.id])
 
-    def after_move(self, brain: Brain, t: int, decision: Decision) -> None:
+    def after_move(self, view: RobotView, t: int, decision: Decision) -> None:
         pass

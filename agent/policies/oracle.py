@@ -14,16 +14,13 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.control.mpc import SeekingMPC
-from agent.policy import Decision
+from agent.control.mpc import MpcSettings
+from agent.estimate.gp import GaussianProcess
+from agent.policy import Decision, RobotView
 from swarm.geometry import Point
-
-if TYPE_CHECKING:
-    from agent.brain import Brain
 
 # Exact search: Held-Karp per robot and subset, then every assignment of sources to
 # robots (robots ** sources of them, 16384 for 7 sources and 4 robots).  Beyond these
@@ -125,55 +122,46 @@ def split_sources(sources: Sequence[Point], starts: Sequence[Point]) -> list[tup
     return exact if exact is not None else greedy_split(sources, starts)
 
 
-def tour_lengths(
-    split: Sequence[Sequence[int]], sources: Sequence[Point], starts: Sequence[Point]
-) -> list[float]:
-    """Length of each robot's tour under ``split``."""
-    p = np.asarray(sources, dtype=float).reshape(-1, 2)
-    return [
-        _path_length(np.asarray(s, dtype=float), p[list(t)])
-        for s, t in zip(starts, split, strict=True)
-    ]
-
-
 class OraclePolicy:
     """Visit the assigned true sources in tour order by MPC; the lower bound for benchmarks."""
 
     name = "oracle"
 
-    def __init__(self, sources: Sequence[Point], starts: Sequence[Point]) -> None:
+    share_samples = "cell"
+    model = GaussianProcess  # not for deciding: the estimate observers score
+
+    def __init__(
+        self, sources: Sequence[Point], starts: Sequence[Point], mpc: MpcSettings = MpcSettings()
+    ) -> None:
         """``sources``: the true source positions in metres, in the field's index order (the
         ids the field's detect returns); ``starts``: every robot's start in metres."""
-        self.sources = [tuple(map(float, s)) for s in sources]
-        self.starts = [tuple(map(float, s)) for s in starts]
+        self.sources = tuple(tuple(map(float, s)) for s in sources)
+        self.starts = tuple(tuple(map(float, s)) for s in starts)
+        self.mpc = mpc
         self.split = split_sources(self.sources, self.starts)
 
-    def attach(self, brain: Brain) -> None:
-        s = brain.settings
-        if not 0 <= brain.id < len(self.starts):
-            raise ValueError(f"oracle: robot {brain.id} has no start (told {len(self.starts)})")
-        self.mpc = SeekingMPC(brain.dynamics, horizon=s.mpc_horizon, r=s.mpc_r)
-        self.route = self.split[brain.id]
+    def attach(self, view: RobotView) -> None:
+        if not 0 <= view.id < len(self.starts):
+            raise ValueError(f"oracle: robot {view.id} has no start (told {len(self.starts)})")
+        self.route = self.split[view.id]
 
-    def local_coefficients(self, brain: Brain, t: int) -> None:
+    def local_coefficients(self, view: RobotView, t: int) -> None:
         return None  # the oracle needs nobody's estimate
 
-    def target(self, brain: Brain) -> np.ndarray | None:
+    def target(self, view: RobotView) -> np.ndarray | None:
         """The first own source not yet declared; once the own tour is done, the nearest
         source still undeclared (helping can only end the run sooner); None when none."""
         for k in self.route:
-            if k not in brain.known:
+            if k not in view.known:
                 return np.array(self.sources[k])
-        rest = [k for k in range(len(self.sources)) if k not in brain.known]
+        rest = [k for k in range(len(self.sources)) if k not in view.known]
         if not rest:
             return None
-        d = [float(np.hypot(*(brain.position - self.sources[k]))) for k in rest]
+        d = [float(np.hypot(*(view.position - self.sources[k]))) for k in rest]
         return np.array(self.sources[rest[int(np.argmin(d))]])
 
-    def decide(self, brain: Brain, t: int, averaged: np.ndarray | None) -> Decision:
-        target = self.target(brain)
-        goal = brain.position if target is None else target
-        return Decision("seeking", self.mpc(brain.state, brain.grid.to_unit(goal)), target)
+    def decide(self, view: RobotView, t: int, averaged: np.ndarray | None) -> Decision:
+        return Decision("seeking", target=self.target(view))
 
-    def after_move(self, brain: Brain, t: int, decision: Decision) -> None:
+    def after_move(self, view: RobotView, t: int, decision: Decision) -> None:
         pass
