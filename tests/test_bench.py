@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from dias import bench
-from dias.bench import main
-from fieldsim import random_scenario
+from dias.bench import runner, tasks
+from dias.bench.cli import main
+from fieldsim import paper_trial, random_scenario
+from swarm.cliutil import UsageError
 
 PNG = b"\x89PNG\r\n\x1a\n"
 REQUIRED = {
@@ -42,11 +43,11 @@ def _no_runs(monkeypatch: pytest.MonkeyPatch) -> list:
     """Make run_one record its calls and fail instead of running (--jobs 1 runs in process)."""
     calls: list = []
 
-    def stub(task: bench.Task) -> dict:
+    def stub(task: tasks.Task) -> dict:
         calls.append(task)
         raise RuntimeError("stub")
 
-    monkeypatch.setattr(bench, "run_one", stub)
+    monkeypatch.setattr(runner, "run_one", stub)
     return calls
 
 
@@ -68,6 +69,10 @@ def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path)
     for name in POLICIES:
         assert f"| {name} |" in table
     assert "171.6 ± 77.0" in table  # the authors' GMES on 3 sources, side by side
+    rows = [line.split(",") for line in _lines(out / "iterations.csv")[1:]]
+    assert [row[:3] for row in rows] == [  # by set, then algorithm, then trial
+        [a, s, str(t)] for s in ("paper3", "paper5", "paper7") for a in POLICIES for t in range(3)
+    ]
     assert (out / "fig2.png").read_bytes()[:8] == PNG
 
 
@@ -91,6 +96,13 @@ def test_short_benchmark_writes_records_table_and_figure_then_resumes(
     assert "paper3" in table and "dias" in table and "50.3 ± 9.8" in table  # the authors' DIAS
     assert table.startswith("# ") and "`dias-bench --algorithms dias" in table
     assert (out / "fig2.png").read_bytes()[:8] == PNG
+    rows = _lines(out / "iterations.csv")
+    assert rows[0] == "algorithm,set,trial,iterations,all_found,wall_s"
+    by_trial = {r["trial"]: r for r in records}
+    assert [row.split(",")[:5] for row in rows[1:]] == [
+        ["dias", "paper3", str(t), str(by_trial[t]["iterations"]), str(by_trial[t]["all_found"])]
+        for t in (0, 1)
+    ]
 
     # the same inputs again: nothing runs, nothing is appended
     before = (out / "trials.jsonl").read_bytes()
@@ -108,7 +120,7 @@ def test_short_benchmark_writes_records_table_and_figure_then_resumes(
 
     # another setting is another key: those trials run (here they fail: status 1, one line)
     assert main([*SHORT, "--jobs", "1", "--quiet", "--out", str(out), "-p", "beta=3"]) == 1
-    assert [c.params for c in calls] == [("beta=3",)] * 2
+    assert [c.params for c in calls] == [(("beta", "3"),)] * 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1:] == [
         "dias-bench: error: 2 trial(s) failed to run (first: dias on paper3/trial00: "
@@ -118,11 +130,21 @@ def test_short_benchmark_writes_records_table_and_figure_then_resumes(
     assert len(_lines(out / "trials.jsonl")) == 3  # the two records and the closed-off half line
 
 
-def test_keys_ignore_how_a_setting_is_spelled() -> None:
-    assert bench.settings_overrides(["beta=2"]) == {}
-    assert bench.settings_overrides(["beta=3"]) == bench.settings_overrides(["beta=3.0"])
-    assert bench.parse_trials("5") == (0, 5)
-    assert bench.parse_trials("3-7") == (3, 8)
+def test_keys_ignore_how_a_setting_is_spelled(capsys) -> None:
+    sc = paper_trial("paper3", 0)
+
+    def keyed(*items: str) -> dict:
+        return tasks.split_overrides(list(items), ["dias", "greedybo"], sc).keyed
+
+    assert keyed("beta=2") == {"dias": {}, "greedybo": {}}
+    assert keyed("beta=3") == keyed("beta=3.0") == {"dias": {"beta": 3.0}, "greedybo": {}}
+    assert "-p beta applies to dias only" in capsys.readouterr().err
+    both = keyed("timeout=7", "mpc.horizon=12")  # a robot setting, and a name both policies have
+    assert both == {a: {"timeout": 7.0, "mpc.horizon": 12} for a in ("dias", "greedybo")}
+    with pytest.raises(UsageError, match="no algorithm of this benchmark has a parameter 'ucb'"):
+        keyed("ucb=1")
+    assert tasks.parse_trials("5") == (0, 5)
+    assert tasks.parse_trials("3-7") == (3, 8)
 
 
 def test_scenario_dir_runs_every_file_as_one_set(tmp_path: Path, capsys) -> None:
@@ -168,7 +190,7 @@ def test_trials_beyond_a_set_are_capped_with_a_note(
         (["--trials", "100-200", "--sets", "paper3"], "no set has trials in that range"),
         (["--jobs", "0"], "--jobs must be >= 1"),
         (["--max-iters", "0"], "--max-iters must be >= 1"),
-        (["-p", "nope=1"], "--param: unknown setting 'nope'"),
+        (["-p", "nope=1"], "--param: no algorithm of this benchmark has a parameter 'nope'"),
         (["--scenario-dir", "empty"], "has no *.json scenario files"),
         (["--scenario-dir", "missing"], "is not a directory"),
         (["--scenario-dir", "bad"], "invalid JSON"),

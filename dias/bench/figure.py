@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from dias.bench import AUTHORS_SET, DISPLAY
+from dias.bench.authors import DISPLAY, authors_entry
 from fieldsim.paper import authors_results
 
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -60,7 +60,7 @@ def fig2(
             x = np.arange(xmax + 1)
             ax.plot(x, mean, color=colour, label=f"{DISPLAY.get(a, a)} (n={len(curves)})")
             ax.fill_between(x, mean - sd, mean + sd, color=colour, alpha=0.2, linewidth=0)
-            ref = theirs.get(AUTHORS_SET.get(s, ""), {}).get(DISPLAY.get(a, a))
+            ref = authors_entry(theirs, s, a)
             if ref and ref.get("wrmse_mean_at_iteration"):
                 pts = sorted((int(i), v) for i, v in ref["wrmse_mean_at_iteration"].items())
                 pts = [(i, v) for i, v in pts if i <= xmax]

@@ -1,0 +1,24 @@
+"""Our names for the paper's algorithms and sets beside the authors' recorded ones."""
+
+from __future__ import annotations
+
+from typing import Any
+
+DISPLAY = {
+    "dias": "DIAS",
+    "dias_gmes": "DIAS_GMES",
+    "doss": "DoSS",
+    "gmes": "GMES",
+    "greedybo": "GreedyBO",
+    "oracle": "Oracle",
+}
+"""Our policy names -> the paper's (and authors_results') names."""
+
+AUTHORS_SET = {"paper3": "3 sources", "paper5": "5 sources", "paper7": "7 sources"}
+"""Our paper sets -> authors_results' set names."""
+
+
+def authors_entry(results: dict[str, Any], set_name: str, algorithm: str) -> dict | None:
+    """The authors' figures for one of our algorithms on one of our sets, from
+    ``authors_results()["results"]``; None where they recorded none."""
+    return results.get(AUTHORS_SET.get(set_name, ""), {}).get(DISPLAY.get(algorithm, algorithm))

@@ -1,0 +1,200 @@
+"""The ``dias-bench`` command: parse, run what is missing, write the outputs.
+
+Exit status: 0 when the benchmark completed, 1 when some trials failed to run, 2 for bad
+input, 130 when interrupted (what finished is kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import textwrap
+from pathlib import Path
+
+from agent.cli_args import SETTING_NAMES
+from agent.settings import DEFAULT_MAX_ITERS
+from dias.bench.runner import Interrupted, run_tasks
+from dias.bench.store import TRIALS_FILE, open_records, read_records
+from dias.bench.table import iterations_csv, table_md
+from dias.bench.tasks import (
+    DEFAULT_TRIALS,
+    PROG,
+    QUICK_MAX_ITERS,
+    QUICK_TRIALS,
+    Task,
+    make_tasks,
+)
+from fieldsim import PAPER_SETS, ScenarioError
+from swarm.cliutil import OneLineParser, make_out_dir, run_tool
+
+EPILOG = """\
+examples:
+  dias-bench --algorithms dias,greedybo --sets paper3,paper5 --trials 30 --out runs/b1
+      the first 30 trials of two paper sets, for two algorithms
+  dias-bench --scenario-dir my_maps --algorithms dias --out runs/b2
+      every my_maps/*.json scenario, as one set named my_maps
+  dias-bench --quick --out runs/ci
+      3 trials per set, at most 300 iterations: a smoke test
+
+Rerunning a command with the same --out runs only the trials not yet in
+OUT/trials.jsonl; OUT/table.md, OUT/iterations.csv (one row per trial) and
+OUT/fig2.png are made from all of them.
+
+{settings}
+
+exit status: 0 when the benchmark completed (failing to find every source is a
+result); 1 when some trials failed to run; 2 for bad input; 130 when
+interrupted (finished trials are kept).
+""".replace("{settings}", SETTING_NAMES)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line; kept separate so that tests and docs can inspect it."""
+    from agent.policies import POLICIES
+
+    p = OneLineParser(
+        prog=PROG,
+        description=textwrap.fill(
+            "Run algorithms x scenario sets x trials in worker processes, append each "
+            "finished trial to OUT/trials.jsonl, and write the paper's Table I (OUT/table.md, "
+            "with the authors' figures beside ours) and Fig. 2 (OUT/fig2.png).",
+            78,
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    what = p.add_argument_group("what to run")
+    what.add_argument(
+        "--algorithms",
+        metavar="A,B,...",
+        help=f"comma list of policies: {', '.join(POLICIES)} (default: all)",
+    )
+    what.add_argument(
+        "--sets",
+        metavar="S,T,...",
+        help=f"comma list of paper sets: {', '.join(PAPER_SETS)} "
+        "(default: all, or none with --scenario-dir)",
+    )
+    what.add_argument(
+        "--scenario-dir",
+        type=Path,
+        metavar="DIR",
+        help="also run every DIR/*.json scenario (sorted), as one set named after DIR",
+    )
+    what.add_argument(
+        "--trials",
+        metavar="N|A-B",
+        help=f"the first N trials of each set (default {DEFAULT_TRIALS}; capped at the set's "
+        "size), or the trials A to B inclusive",
+    )
+    what.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="measurement noise seed (default 0)"
+    )
+    what.add_argument(
+        "--max-iters",
+        type=int,
+        metavar="N",
+        help=f"iteration cap per trial (default {DEFAULT_MAX_ITERS}, the authors'); "
+        "a trial that hits it counts as N iterations and a failure",
+    )
+    what.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="change one algorithm setting for every run, e.g. -p beta=3 (repeatable)",
+    )
+    what.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"{QUICK_TRIALS} trials per set and --max-iters {QUICK_MAX_ITERS}, "
+        "unless given explicitly",
+    )
+    how = p.add_argument_group("how")
+    how.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="worker processes (default: all cores, here %(default)s); 1 runs in this process",
+    )
+    how.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/bench"),
+        metavar="DIR",
+        help="where trials.jsonl, table.md, iterations.csv and fig2.png go (default runs/bench)",
+    )
+    how.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    how.add_argument("--no-figure", action="store_true", help="do not draw fig2.png")
+    return p
+
+
+def bench(args: argparse.Namespace, command: str) -> int | str:
+    """Run what is missing, then write the outputs from every matching record."""
+    tasks, max_iters, algorithms = make_tasks(args)
+    out = make_out_dir(args.out)
+    path = out / TRIALS_FILE
+    have, bad = read_records(path)
+    if bad:
+        print(f"{PROG}: note: ignored {bad} unreadable line(s) in {path}", file=sys.stderr)
+    todo = [t for t in tasks if t.key not in have]
+    if len(todo) < len(tasks):
+        print(
+            f"{PROG}: note: {len(tasks) - len(todo)} of {len(tasks)} trials already in {path}; "
+            f"running {len(todo)}",
+            file=sys.stderr,
+        )
+    failures: list[tuple[Task, BaseException]] = []
+    if todo:
+        with open_records(path) as sink:
+            try:
+                _, failures = run_tasks(todo, args.jobs, sink, args.quiet)
+            except Interrupted:
+                print(
+                    f"{PROG}: interrupted; finished trials are kept in {path} "
+                    "(rerun the same command to resume)",
+                    file=sys.stderr,
+                )
+                return 130
+        have, _ = read_records(path)
+    records = [have[t.key] for t in tasks if t.key in have]
+    sets = list(dict.fromkeys(t.set for t in tasks))
+    figure = not args.no_figure and bool(records)
+    text, summary = table_md(records, algorithms, sets, max_iters, command, figure=figure)
+    (out / "table.md").write_text(text, encoding="utf-8")
+    (out / "iterations.csv").write_text(iterations_csv(records, algorithms, sets), encoding="utf-8")
+    written = [out / "table.md", out / "iterations.csv"]
+    if figure:
+        from dias.bench.figure import fig2
+
+        fig2(records, algorithms, sets, max_iters, out / "fig2.png")
+        written.append(out / "fig2.png")
+    print(summary)
+    print(f"{len(records)} trials; wrote {', '.join(map(str, written))}")
+    if failures:
+        task, err = failures[0]
+        print(
+            f"{PROG}: error: {len(failures)} trial(s) failed to run (first: {task.algorithm} on "
+            f"{task.scenario.name}: {' '.join(str(err).split()) or type(err).__name__}); "
+            "rerun to retry them",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``dias-bench``; returns the exit status instead of exiting."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = shlex.join([PROG, *words])
+    return run_tool(
+        PROG,
+        build_parser(),
+        words,
+        lambda args: bench(args, command),
+        bad_input=(ScenarioError,),
+    )
