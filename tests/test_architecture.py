@@ -1,0 +1,149 @@
+"""The structure stays as docs/architecture.md draws it, and its seams cost what it says.
+
+- behaviour: two runs recorded before the redesign (tests/golden/) are reproduced;
+- layering: no import cycle between the project's files, counting every import
+  (lazy ones in functions and TYPE_CHECKING blocks too); no source file over 400 lines;
+- change cost: a new policy is one file (tests/examples/sweep_policy.py, run here);
+  a new field model and a new transport have their own tests
+  (tests/test_field_models.py, tests/test_transport_seam.py).
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dias.sim import simulate
+from fieldsim import paper_trial
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("swarm", "fieldsim", "agent", "dias")
+GOLDEN = sorted((ROOT / "tests" / "golden").glob("*.json"))
+
+
+@pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
+def test_runs_recorded_before_the_redesign_are_reproduced(path: Path) -> None:
+    golden = json.loads(path.read_text())
+    set_name, trial = golden["scenario"].split("/trial")
+    r = simulate(
+        paper_trial(set_name, int(trial)),
+        policy=golden["policy"],
+        seed=golden["seed"],
+        max_iters=golden["iterations"] + 5,
+    )
+    assert r["iterations"] == golden["iterations"] and r["all_found"] == golden["all_found"]
+    assert [s["found_at"] for s in r["sources"]] == golden["found_at"]
+    assert r["modes"] == golden["modes"]
+    for ours, theirs in zip(r["trajectories"], golden["trajectories"], strict=True):
+        assert np.abs(np.array(ours) - np.array(theirs)).max() < 1e-6
+
+
+def _modules() -> dict[str, Path]:
+    """Every module of the project's packages, and the scripts in bench/, by dotted name."""
+    out: dict[str, Path] = {}
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    for path in (ROOT / "bench").glob("*.py"):
+        out[f"bench.{path.stem}"] = path
+    return out
+
+
+def _imports(path: Path, name: str, modules: dict[str, Path]) -> set[str]:
+    """The project modules ``path`` imports anywhere in it (``from a import b`` counts b
+    when b is a module)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*up, base] if base else up)
+            targets = [base, *(f"{base}.{a.name}" for a in node.names)]
+        else:
+            continue
+        found.update(t for t in targets if t in modules and t != name)
+    return found
+
+
+def test_no_import_cycle_between_the_project_files() -> None:
+    modules = _modules()
+    graph = {name: _imports(path, name, modules) for name, path in modules.items()}
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                cycle = [*path[path.index(nxt) :], nxt]
+                pytest.fail("import cycle: " + " -> ".join(cycle))
+            if nxt not in state:
+                visit(nxt)
+        path.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node)
+    assert len(graph) > 50 and sum(map(len, graph.values())) > 100  # the graph was read
+
+
+def test_layers_only_import_downwards() -> None:
+    """swarm < fieldsim < agent < dias < bench: no module imports a layer above its own."""
+    order = {"swarm": 0, "fieldsim": 1, "agent": 2, "dias": 3, "bench": 4}
+    modules = _modules()
+    upward = [
+        f"{name} -> {dep}"
+        for name, path in modules.items()
+        for dep in _imports(path, name, modules)
+        if order[dep.split(".")[0]] > order[name.split(".")[0]]
+    ]
+    assert upward == []
+
+
+def test_no_source_file_over_400_lines() -> None:
+    files = [p for p in ROOT.rglob("*.py") if ".venv" not in p.parts and "build" not in p.parts]
+    long = {
+        str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) > 400
+    }
+    assert len(files) > 60 and long == {}
+
+
+def _load_example(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_new_policy_is_one_file_outside_the_package_tree() -> None:
+    sweep = _load_example("sweep_policy")
+    sc = paper_trial("paper3", 0)
+    d = sc.found_radius
+    r = simulate(sc, policy=lambda: sweep.SweepPolicy(n_robots=sc.n_robots), max_iters=200)
+    assert r["policy"] == "sweep"
+    assert r["all_found"]  # rows 0.8 m apart pass within d = 0.4 m of every point
+    # independent expectation: under the authors' found rule a source is declared exactly
+    # when a robot, seeking, ended a step within d of it; the sweep always seeks
+    visited = np.vstack([np.array(tr[1:]) for tr in r["trajectories"]])
+    for s in r["sources"]:
+        near = np.hypot(*(visited - s["position"]).T).min() <= d
+        assert (s["found_at"] is not None) == near, s
+    # once in its strip, each robot stays there (give or take the MPC's overshoot)
+    for i, tr in enumerate(r["trajectories"]):
+        xs = np.array(tr[40:])[:, 0]
+        assert xs.min() > i * 10 / 3 - 0.5 and xs.max() < (i + 1) * 10 / 3 + 0.5
