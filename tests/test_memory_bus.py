@@ -6,6 +6,7 @@ import asyncio
 import time
 
 import pytest
+from wire_helpers import BOUNDS, state
 
 from swarm.inbox import Inbox
 from swarm.loss import LossModel
@@ -14,14 +15,6 @@ from swarm.messages import (
     FIELD,
     Message,
 )
-
-BOUNDS = ((0.0, 10.0), (0.0, 5.0))
-
-
-def state(sender: int, t: int = 0, x: float = 1.0, to: int | None = None) -> Message:
-    body = {"position": [x, 2.0], "velocity": (0, -0.5), "mode": "sensing"}
-    return Message("state", sender, t, to=to, body=body)
-
 
 # --------------------------------------------------------------------------- memory bus
 

@@ -9,6 +9,7 @@ import struct
 import msgpack
 import numpy as np
 import pytest
+from wire_helpers import BOUNDS, state
 
 from swarm.codec import decode, encode
 from swarm.loss import LossModel, loss_hash
@@ -23,13 +24,6 @@ from swarm.messages import (
     unpack_mask,
     validate,
 )
-
-BOUNDS = ((0.0, 10.0), (0.0, 5.0))
-
-
-def state(sender: int, t: int = 0, x: float = 1.0, to: int | None = None) -> Message:
-    body = {"position": [x, 2.0], "velocity": (0, -0.5), "mode": "sensing"}
-    return Message("state", sender, t, to=to, body=body)
 
 
 def envelope(**over: object) -> bytes:
