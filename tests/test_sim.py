@@ -38,11 +38,23 @@ def test_short_trial_end_to_end() -> None:
     assert 0 < r["decision_ms_median"] < 1000
 
 
-def test_full_trial_finds_all_sources() -> None:
-    r = simulate(paper_trial("paper3", 0), max_iters=150)
-    assert r["all_found"]
-    assert r["iterations"] == max(s["found_at"] for s in r["sources"])
-    assert r["iterations_run"] == r["iterations"]
+def test_full_trial_finds_all_sources_when_the_paths_say_so() -> None:
+    """Independent of the scoring: under the authors' rule a source is found at the first
+    iteration whose move ended, seeking, within d of it; the run is as long as the latest."""
+    sc = paper_trial("paper3", 0)
+    r = simulate(sc, max_iters=150)
+    assert r["all_found"] and r["iterations_run"] == r["iterations"]
+    d, first_pass = sc.found_radius, []
+    for src in sc.sources:
+        hits = [
+            t + 1
+            for robot, traj in enumerate(r["trajectories"])
+            for t, p in enumerate(traj[1:])
+            if r["modes"][robot][t] == "seeking" and np.hypot(*(np.array(p) - src.position)) <= d
+        ]
+        first_pass.append(min(hits))
+    assert [s["found_at"] for s in r["sources"]] == first_pass
+    assert r["iterations"] == max(first_pass)
 
 
 def test_same_inputs_same_bytes() -> None:

@@ -22,3 +22,10 @@ def authors_entry(results: dict[str, Any], set_name: str, algorithm: str) -> dic
     """The authors' figures for one of our algorithms on one of our sets, from
     ``authors_results()["results"]``; None where they recorded none."""
     return results.get(AUTHORS_SET.get(set_name, ""), {}).get(DISPLAY.get(algorithm, algorithm))
+
+
+def authors_count(record: dict[str, Any]) -> int:
+    """A trial's iterations as the authors counted them: their loop notices "all found" at
+    the top of the next iteration and logs that one too, so a found trial counts the
+    iteration of its last find plus one; a trial at the cap counts the cap, as theirs."""
+    return int(record["iterations"]) + 1 if record["all_found"] else int(record["iterations"])
