@@ -29,8 +29,10 @@ import numpy as np
 
 from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
+from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
-from agent.estimate.voronoi import cell_labels, neighbours
+from agent.estimate.known_sources import explained, fit_weights
+from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
 from agent.policy import SHARING, Decision, Model, Policy
 from agent.samples import SampleSet
 from agent.settings import Settings
@@ -98,6 +100,7 @@ class Brain:
         self.decision_ms: list[float] = []
         self.mode = "warmup"
         self._asked_status: list[int] | None = None
+        self._all_done = False
         self.view = _View(self)
         policy.attach(self.view)
 
@@ -173,7 +176,10 @@ class Brain:
             self.labels = cell_labels(self.grid, self.positions)
             self.cell = self.labels == self.id
             self.cell.setflags(write=False)
-            self.neighbours = neighbours(self.grid, self.labels, self.id)
+            if self.settings.neighbours == "delaunay":
+                self.neighbours = delaunay_neighbours(self.positions, self.id)
+            else:
+                self.neighbours = neighbours(self.grid, self.labels, self.id)
 
     @property
     def shares_all(self) -> bool:
@@ -268,7 +274,13 @@ class Brain:
         if rounds == 0:
             return local
         return await average_consensus(
-            self.transport, t, local, self.neighbours, rounds, self.settings.timeout
+            self.transport,
+            t,
+            local,
+            self.neighbours,
+            rounds,
+            self.settings.timeout,
+            weighting=self.settings.consensus_weights,
         )
 
     def move(self, decision: Decision) -> None:
@@ -287,19 +299,33 @@ class Brain:
             if body["id"] is not None:
                 self.known.setdefault(int(body["id"]), tuple(body["position"]))
         ids = sorted(self.known)
-        await self.transport.publish(
-            Message(
-                "sources",
-                self.id,
-                t,
-                body={"ids": ids, "positions": [self.known[i] for i in ids]},
-            )
-        )
+        body: dict = {"ids": ids, "positions": [self.known[i] for i in ids]}
+        if self.settings.stop == "self":
+            with self.clock:
+                body["done"] = self.nothing_left()
+        await self.transport.publish(Message("sources", self.id, t, body=body))
         peers = set(self.positions) - {self.id}
         got = await self.transport.collect("sources", t, 0, peers, self.settings.timeout)
         for msg in got.values():
             for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
                 self.known.setdefault(int(i), tuple(p))
+        # the swarm agrees it is done when every live robot said so for this iteration
+        self._all_done = body.get("done", False) and all(
+            got.get(j) is not None and got[j].body.get("done", False) for j in peers
+        )
+
+    def nothing_left(self) -> bool:
+        """This robot's verdict: no undiscovered source can remain in its cell.  It looks at
+        the residual, the mean minus what the declared sources explain, so that a source
+        hidden by a found neighbour's tail still counts as left."""
+        s = self.settings
+        known = np.array([self.known[k] for k in sorted(self.known)], dtype=float).reshape(-1, 2)
+        points = self.grid.points
+        residual = self.mean - explained(points, known, fit_weights(points, self.mean, known))
+        return nothing_left(
+            points, residual, self.std, self.cell, known, self.samples.X,
+            s.stop_beta, s.stop_level, s.stop_radius, s.stop_cover,
+        )  # fmt: skip
 
     async def report(self, t: int, decision: Decision) -> None:
         """Publish what an observer needs to score and draw the run."""
@@ -320,8 +346,11 @@ class Brain:
         )
 
     async def finished(self, t: int) -> bool:
-        """Ask the supervisor, but only when the known sources changed: the answer is a
-        function of that set alone, so an unchanged set needs no round trip."""
+        """With ``stop=self``, whether the swarm agreed that nothing is left.  Otherwise ask
+        the supervisor, but only when the known sources changed: the answer is a function
+        of that set alone, so an unchanged set needs no round trip."""
+        if self.settings.stop == "self":
+            return self._all_done
         known = sorted(self.known)
         if known == self._asked_status:
             return False

@@ -13,6 +13,7 @@ import textwrap
 
 from agent.params import split_assignment, tunables
 from agent.policies import BUILTIN, POLICIES, make_policy
+from agent.presets import PRESETS, preset_assignments
 from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, Settings
 from fieldsim.cli_args import UsageError
 from fieldsim.paper import paper_trial
@@ -64,6 +65,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "-p mpc.horizon=20 or -p gp.max_iter=10 (repeat for several; names listed below)",
     )
     run.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="a named bundle of -p settings, applied before your own -p: 'authors' runs "
+        "DIAS as its authors did for the paper's figures (docs/algorithm.md)",
+    )
+    run.add_argument(
         "--found-rule",
         choices=FOUND_RULES,
         help="when a robot may declare a source: 'authors' (only while seeking it, "
@@ -92,7 +99,7 @@ def make_settings(
     (with ``scenario``, which is None where the robots must not see the truth)."""
     if args.max_iters < 1:
         raise UsageError(f"--max-iters must be >= 1, got {args.max_iters}")
-    robot, policy = split_params(list(args.param))
+    robot, policy = split_params(preset_assignments(args.preset) + list(args.param))
     if args.found_rule is not None:
         robot.append(("found_rule", args.found_rule))
     try:

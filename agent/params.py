@@ -20,16 +20,27 @@ from typing import Any
 Leaf = bool | int | float | str | tuple | None
 
 
+def _parameters(cls: type) -> list[inspect.Parameter]:
+    """``cls.__init__``'s named parameters; where it passes ``**kwargs`` on, its base
+    class's too (a subclass adds parameters without repeating its parent's)."""
+    out: list[inspect.Parameter] = []
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = list(inspect.signature(init).parameters.values())[1:]
+        named = (p for p in params if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD))
+        out.extend(p for p in named if p.name not in {q.name for q in out})
+        if not any(p.kind == p.VAR_KEYWORD for p in params):
+            break
+    return out
+
+
 def _names(obj: Any) -> list[str]:
     """The constructor parameters of ``obj``: dataclass fields, or ``__init__``'s names."""
     if dataclasses.is_dataclass(obj):
         return [f.name for f in dataclasses.fields(obj) if f.init]
-    sig = inspect.signature(type(obj).__init__)
-    return [
-        n
-        for n, p in list(sig.parameters.items())[1:]
-        if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
-    ]
+    return [p.name for p in _parameters(type(obj))]
 
 
 def _tunable_names(obj: Any) -> list[str]:
@@ -37,8 +48,7 @@ def _tunable_names(obj: Any) -> list[str]:
     like the oracle's true sources)."""
     if dataclasses.is_dataclass(obj):
         return _names(obj)
-    sig = inspect.signature(type(obj).__init__)
-    return [n for n in _names(obj) if sig.parameters[n].default is not inspect.Parameter.empty]
+    return [p.name for p in _parameters(type(obj)) if p.default is not inspect.Parameter.empty]
 
 
 def get_params(obj: Any) -> dict[str, Any]:

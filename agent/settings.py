@@ -19,12 +19,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from agent.estimate.gp import GPSettings
-from agent.params import one_of, parse_value, positive, whole
+from agent.params import non_negative, one_of, parse_value, positive, whole
+from swarm.consensus import WEIGHTINGS
 
 DEFAULT_MAX_ITERS = 1000
 """The authors' iteration cap."""
 
 FOUND_RULES = ("authors", "paper")
+STOPS = ("supervisor", "self")
+NEIGHBOURS = ("cells", "delaunay")
 
 
 @dataclass(frozen=True)
@@ -32,17 +35,34 @@ class Settings:
     """A robot's run settings (map units are metres)."""
 
     consensus_rounds: int = 5
+    consensus_weights: str = "metropolis"  # or "equal", the authors' plain mean
+    neighbours: str = "cells"  # cells touching on the grid, or "delaunay" (the authors')
     grid_size: int = 50
     gp: GPSettings = field(default_factory=GPSettings)
     found_rule: str = "authors"
     found_radius: float | None = None  # d; None: the scenario's
     timeout: float = 5.0  # how long a robot waits for a peer in one phase, seconds
+    # when the run ends: the supervisor says every source is found (the experiments'
+    # stop), or the robots agree that nothing is left (``self``): in every cell, beyond
+    # ``stop_radius`` of every declared source, every point is within ``stop_cover`` of a
+    # sample and the UCB of the residual (the mean minus what the declared sources
+    # explain) is below ``stop_level``
+    stop: str = "supervisor"
+    stop_beta: float = 2.0
+    stop_level: float = 0.1
+    stop_radius: float = 0.5
+    stop_cover: float = 1.0
 
     def __post_init__(self) -> None:
         one_of("settings", "found_rule", self.found_rule, FOUND_RULES)
+        one_of("settings", "consensus_weights", self.consensus_weights, WEIGHTINGS)
+        one_of("settings", "neighbours", self.neighbours, NEIGHBOURS)
         whole("settings", 0, consensus_rounds=self.consensus_rounds)
         whole("settings", 3, grid_size=self.grid_size)
         positive("settings", timeout=self.timeout)
+        one_of("settings", "stop", self.stop, STOPS)
+        non_negative("settings", stop_beta=self.stop_beta, stop_radius=self.stop_radius)
+        positive("settings", stop_level=self.stop_level, stop_cover=self.stop_cover)
         if self.found_radius is not None:
             positive("settings", found_radius=self.found_radius)
 

@@ -19,8 +19,10 @@ SCHEMA = "dias.result/1"
 
 
 def assemble_result(log: RunLog, scenario: Scenario, inputs: RunInputs) -> dict[str, Any]:
-    """The run's inputs followed by its scores (``log.result``); ``scenario`` is the one the
-    field served (with the settings' found radius).  ``timing.wall_s`` is the caller's."""
+    """The run's inputs followed by its scores (``log.result``) and how it stopped;
+    ``scenario`` is the one the field served (with the settings' found radius).
+    ``timing.wall_s`` is the caller's."""
+    scores = log.result(scenario, inputs.max_iters)
     return {
         "schema": SCHEMA,
         "policy": inputs.policy,
@@ -31,7 +33,20 @@ def assemble_result(log: RunLog, scenario: Scenario, inputs: RunInputs) -> dict[
         "found_rule": inputs.settings.found_rule,
         "loss": inputs.loss.to_dict(),
         "settings": inputs.settings.to_dict(),
-        **log.result(scenario, inputs.max_iters),
+        **scores,
+        "stop": stop_summary(scores, inputs.settings.stop),
+    }
+
+
+def stop_summary(scores: dict[str, Any], rule: str) -> dict[str, Any]:
+    """How the run ended: by which ``rule``, at which iteration, how many sources were
+    still missing then, and how many iterations it ran past its last find."""
+    found = [s["found_at"] for s in scores["sources"] if s["found_at"] is not None]
+    return {
+        "rule": rule,
+        "at": scores["iterations_run"],
+        "missed": len(scores["sources"]) - len(found),
+        "overrun": scores["iterations_run"] - max(found) if found else None,
     }
 
 

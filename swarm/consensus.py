@@ -38,6 +38,15 @@ def metropolis_weights(degree_i: int, neighbour_degrees: Mapping[int, int]) -> d
     return {j: 1.0 / (1 + max(degree_i, d_j)) for j, d_j in sorted(neighbour_degrees.items())}
 
 
+def equal_weights(degree_i: int, neighbour_degrees: Mapping[int, int]) -> dict[int, float]:
+    """Equal weights w_ij = 1 / (1 + d_i): the plain mean over self and neighbours (the DIAS
+    authors' averaging).  Not symmetric when degrees differ, so it does not preserve the sum."""
+    return {j: 1.0 / (1 + degree_i) for j in sorted(neighbour_degrees)}
+
+
+WEIGHTINGS = {"metropolis": metropolis_weights, "equal": equal_weights}
+
+
 async def average_consensus(
     transport: Transport,
     t: int,
@@ -47,13 +56,15 @@ async def average_consensus(
     timeout: float,
     *,
     round_offset: int = 0,
+    weighting: str = "metropolis",
 ) -> np.ndarray:
     """Run ``rounds`` gossip rounds of iteration ``t``; return the new value.
 
     ``value`` may have any shape (exchanged flattened). A neighbour silent at the deadline of a
     round is omitted for that round; a payload of another length counts as invalid and absent.
     Messages use r = round_offset + 1 .. round_offset + rounds, so several consensus phases
-    can share one iteration t without their (kind, t, r) keys colliding.
+    can share one iteration t without their (kind, t, r) keys colliding.  ``weighting`` is
+    a name in :data:`WEIGHTINGS`.
     """
     me = transport.robot_id
     nbrs = tuple(sorted(set(neighbours) - {me}))
@@ -72,7 +83,7 @@ async def average_consensus(
                 heard[j] = unpack_array(got[j].body["values"], n=size)
             except InvalidMessage:
                 transport.stats.invalid += 1
-        weights = metropolis_weights(degree, {j: got[j].body["degree"] for j in heard})
+        weights = WEIGHTINGS[weighting](degree, {j: got[j].body["degree"] for j in heard})
         step = np.zeros_like(x)
         for j, w in weights.items():  # ascending sender id: deterministic floating point
             step += w * (heard[j] - x)

@@ -91,6 +91,7 @@ class FieldSpec:
     choices: frozenset[str] | None = None  # allowed values of a str field
     min: float | None = None  # lower bound of a number, or of each element of a list
     same_len: str | None = None  # list field that must have the same length as this one
+    absent_ok: bool = False  # may be left out (a later addition that older senders lack)
 
 
 SCHEMAS: dict[str, dict[str, FieldSpec]] = {
@@ -110,6 +111,7 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     SOURCES: {
         "ids": FieldSpec("ints", min=0),
         "positions": FieldSpec("points", same_len="ids"),
+        "done": FieldSpec("bool", absent_ok=True),  # the sender's self-stop verdict
     },
     ESTIMATE: {
         "position": FieldSpec("point"),
@@ -273,6 +275,8 @@ def validate(msg: Message, *, bounds: Bounds | None = None, n_robots: int | None
     out: dict[str, Any] = {}
     for name, spec in schema.items():  # schema order: canonical encoding
         if name not in body:
+            if spec.absent_ok:
+                continue
             raise InvalidMessage(f"body: missing field {name!r}")
         out[name] = _field(body[name], name, spec, bounds)
     for name, spec in schema.items():

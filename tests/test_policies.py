@@ -48,7 +48,7 @@ def test_shared_data_baselines_draw_the_same_targets_on_every_robot(cls) -> None
 
 
 def test_registry_knows_the_baselines_and_the_oracle_needs_the_scenario() -> None:
-    assert set(POLICIES) == {"dias", "dias_gmes", "doss", "gmes", "greedybo", "oracle"}
+    assert set(POLICIES) == {"dias", "dias_gmes", "dias_plus", "doss", "gmes", "greedybo", "oracle"}
     assert make_policy("greedybo").name == "greedybo"
     with pytest.raises(ValueError, match="the oracle needs the scenario"):
         make_policy("oracle")

@@ -62,13 +62,15 @@ class GPSettings:
     restart_every: int = 10
     restart_length_scales: tuple[float, ...] = (0.5, 1.0, 2.0)
     max_samples: int = 300  # 0: no cap (see agent.brain.Brain.estimate)
+    warm_start: bool = True  # start each fit from the last optimum (the authors refit afresh)
+    random_restarts: int = 0  # extra starts drawn per fit (the authors' n_restarts_optimizer)
 
     def __post_init__(self) -> None:
         positive("gp", length_scale=self.length_scale, signal_variance=self.signal_variance)
         positive("gp", noise_variance=self.noise_variance)
         non_negative("gp", jitter=self.jitter)
         whole("gp", 1, max_iter=self.max_iter, restart_every=self.restart_every)
-        whole("gp", 0, max_samples=self.max_samples)
+        whole("gp", 0, max_samples=self.max_samples, random_restarts=self.random_restarts)
         for name in ("length_scale_bounds", "signal_variance_bounds", "noise_variance_bounds"):
             bounds = getattr(self, name)
             if len(bounds) != 2:
@@ -150,13 +152,18 @@ class GaussianProcess:
         self.y = np.asarray(y, dtype=float).ravel()
         if len(self.y) >= 2 and self.kernel.n_dims > 0:
             self._sqdist = cdist(self.X, self.X, "sqeuclidean")
-            starts = [self.kernel.theta]
-            if self._fits % self.settings.restart_every == 0:
+            s = self.settings
+            starts = [self.kernel.theta if s.warm_start else make_kernel(s).theta]
+            if s.warm_start and self._fits % s.restart_every == 0:
                 base = make_kernel(self.settings)
                 for ell in self.settings.restart_length_scales:
                     starts.append(
                         base.clone_with_theta(base.theta).set_params(k1__k2__length_scale=ell).theta
                     )
+            if s.random_restarts:  # log-uniform in the bounds, as scikit-learn draws them
+                rng = np.random.default_rng([self._fits])
+                lo, hi = self.kernel.bounds.T
+                starts.extend(rng.uniform(lo, hi, size=(s.random_restarts, len(lo))))
             best_theta, best = starts[0], np.inf
             for theta0 in starts:
                 theta, value = self._optimise(np.clip(theta0, *self.kernel.bounds.T))

@@ -7,7 +7,10 @@ the x offset for y; here each axis has its own offset.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from scipy.ndimage import maximum_filter
 
 from agent.estimate.grid import Grid
 
@@ -55,3 +58,31 @@ def candidate_peaks(grid: Grid, mean: np.ndarray, mask: np.ndarray | None = None
     if len(idx) == 0:
         return np.empty((0, 2))
     return np.array([refine(grid, mean, i) for i in idx])
+
+
+def authors_peaks(
+    grid: Grid,
+    mean: np.ndarray,
+    mask: np.ndarray,
+    predict: Callable[[np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """The DIAS authors' candidates, kept to reproduce their runs: strict maxima at interior
+    grid points only, each refined by evaluating the model on a 50 x 50 window of 0.4 m
+    and taking the window's first local maximum in row-major order.  Their window starts
+    at (ix - 1, iy - 1) grid steps of extent/size (not extent/(size - 1)), and the refined
+    point reuses the x index for y: both kept, as they ran it."""
+    s = grid.size
+    idx = local_maxima(grid, mean)
+    iy, ix = np.divmod(idx, s)
+    idx = idx[(ix > 0) & (ix < s - 1) & (iy > 0) & (iy < s - 1) & mask[idx]]
+    coarse = grid.extent / s
+    offsets = np.arange(50)[:, None] * (grid.extent / (s - 1)) / 25
+    out = []
+    for k in idx:
+        ky, kx = divmod(int(k), s)
+        corner = grid.origin + coarse * np.array([kx - 1, ky - 1])
+        wx, wy = np.meshgrid(corner[0] + offsets[:, 0], corner[1] + offsets[:, 1])
+        img = np.asarray(predict(np.column_stack([wx.ravel(), wy.ravel()]))).reshape(50, 50)
+        _, jx = np.argwhere(maximum_filter(img, size=3, mode="reflect") == img)[0]  # y: unused
+        out.append(corner + coarse / 25 * np.array([jx, jx]))
+    return np.array(out).reshape(-1, 2)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+from scipy.spatial import QhullError, Voronoi
 
 from agent.estimate.grid import Grid
 
@@ -33,3 +34,18 @@ def neighbours(grid: Grid, labels: np.ndarray, robot: int) -> frozenset[int]:
         found.update(b[touch & (a == robot)].tolist())
         found.update(a[touch & (b == robot)].tolist())
     return frozenset(found)
+
+
+def delaunay_neighbours(positions: Mapping[int, np.ndarray], robot: int) -> frozenset[int]:
+    """Robots whose Voronoi cells on the unbounded plane share a ridge with ``robot``'s (the
+    DIAS authors' neighbours): with three robots, or fewer, every pair."""
+    ids = sorted(positions)
+    if len(ids) <= 3:
+        return frozenset(ids) - {robot}
+    pts = np.array([positions[i] for i in ids], dtype=float)
+    try:
+        ridges = Voronoi(pts).ridge_points
+    except QhullError:  # all on one line: every pair of consecutive robots
+        return frozenset(ids) - {robot}
+    me = ids.index(robot)
+    return frozenset(ids[int(b if a == me else a)] for a, b in ridges if me in (a, b))

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from agent.params import with_overrides
 from agent.policies.dias import DiasPolicy
+from agent.policies.dias_plus import DiasPlusPolicy
 from agent.policies.doss import DossPolicy
 from agent.policies.gmes import GmesPolicy, GmesSeeker
 from agent.policies.greedybo import GreedyBOPolicy
@@ -40,6 +41,7 @@ ENTRY_POINT_GROUP = "dias.policies"
 BUILTIN: dict[str, Callable[..., Policy]] = {
     "dias": lambda scenario=None: DiasPolicy(),
     "dias_gmes": lambda scenario=None: DiasPolicy(seeker=GmesSeeker()),
+    "dias_plus": lambda scenario=None: DiasPlusPolicy(),
     "greedybo": lambda scenario=None: GreedyBOPolicy(),
     "doss": lambda scenario=None: DossPolicy(),
     "gmes": lambda scenario=None: GmesPolicy(),

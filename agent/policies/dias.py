@@ -35,7 +35,7 @@ from agent.control.mpc import MpcSettings
 from agent.estimate.acquisition import SPREADS, lcb, spread
 from agent.estimate.gp import GaussianProcess
 from agent.estimate.grid import Grid
-from agent.estimate.peaks import candidate_peaks
+from agent.estimate.peaks import authors_peaks, candidate_peaks
 from agent.params import finite, non_negative, one_of, positive, whole
 from agent.policy import Decision, RobotView, TargetProvider
 
@@ -82,6 +82,10 @@ class DiasPolicy:
         ergodic: ErgodicSettings = ErgodicSettings(),
         mpc: MpcSettings = MpcSettings(),
         seeker: TargetProvider | None = None,
+        gamma_update: str = "after_move",
+        eid_scaling: str = "density",
+        stale_ck: bool = False,
+        peak_refine: str = "parabola",
     ) -> None:
         """``beta``, ``lcb_spread``: the LCB mu - beta * spread; ``tau0``, ``tau_decay``: the
         threshold tau(t) = tau0 - tau_decay t; ``warmup``: iterations of pure exploration;
@@ -90,7 +94,15 @@ class DiasPolicy:
         position stuck, and peaks within ``stuck_radius`` of it are ignored; ``alpha``,
         ``eid_spread``: the EID's exploration weight and spread; ``modes`` x ``modes``
         cosine modes with ``weights`` lambda_k; ``seeker``: the source-seeking module
-        (default: the peak itself)."""
+        (default: the peak itself).
+
+        The last four reproduce how the authors ran DIAS (``--preset authors``;
+        docs/algorithm.md measures each): ``gamma_update`` ``after_fit`` adds the spread
+        at the latest sample after it is fitted, before the EID, instead of at the new
+        position after the move; ``eid_scaling`` ``authors`` takes I_k as 0.0025 sum_q I(q)
+        f_k(q), unclipped and not normalised to a density; ``stale_ck`` broadcasts the c_k
+        of the robot's last sensing step; ``peak_refine`` ``authors`` is their candidate
+        search (agent.estimate.peaks.authors_peaks)."""
         positive("dias", beta=beta, alpha=alpha)
         non_negative("dias", tau_decay=tau_decay, found_ignore_radius=found_ignore_radius)
         non_negative("dias", stuck_step=stuck_step, stuck_radius=stuck_radius)
@@ -100,6 +112,11 @@ class DiasPolicy:
         one_of("dias", "lcb_spread", lcb_spread, SPREADS)
         one_of("dias", "eid_spread", eid_spread, SPREADS)
         one_of("dias", "weights", weights, WEIGHTS)
+        one_of("dias", "gamma_update", gamma_update, ("after_move", "after_fit"))
+        one_of("dias", "eid_scaling", eid_scaling, ("density", "authors"))
+        one_of("dias", "peak_refine", peak_refine, ("parabola", "authors"))
+        if not isinstance(stale_ck, bool):
+            raise ValueError(f"dias: stale_ck must be true or false, got {stale_ck!r}")
         self.beta = beta
         self.lcb_spread = lcb_spread
         self.tau0 = tau0
@@ -116,6 +133,10 @@ class DiasPolicy:
         self.ergodic = ergodic
         self.mpc = mpc
         self.seeker = seeker if seeker is not None else PeakSeeker()
+        self.gamma_update = gamma_update
+        self.eid_scaling = eid_scaling
+        self.stale_ck = stale_ck
+        self.peak_refine = peak_refine
 
     def tau(self, t: int) -> float:
         """The decaying source threshold tau(t)."""
@@ -132,13 +153,17 @@ class DiasPolicy:
         self.short_steps = 0
         self.stuck: list[np.ndarray] = []
         self.n = len(self.basis.k)
+        self.fresh_ck: np.ndarray | None = None  # this iteration's c_k
+        self.sensing_ck: np.ndarray | None = None  # the c_k of the last sensing step
 
     # -- potential source identification -------------------------------------------
     def potential_source(self, view: RobotView, t: int) -> np.ndarray | None:
         """The admissible peak of the cell with the highest LCB, if it exceeds tau(t)."""
-        peaks = [
-            p for p in candidate_peaks(view.grid, view.mean, view.cell) if self._admissible(view, p)
-        ]
+        if self.peak_refine == "authors":
+            found = authors_peaks(view.grid, view.mean, view.cell, view.model.predict)
+        else:
+            found = candidate_peaks(view.grid, view.mean, view.cell)
+        peaks = [p for p in found if self._admissible(view, p)]
         if not peaks:
             return None
         pts = np.array(peaks)
@@ -163,12 +188,20 @@ class DiasPolicy:
         return np.maximum(info, 0.0)
 
     def local_coefficients(self, view: RobotView, t: int) -> np.ndarray:
+        if self.gamma_update == "after_fit" and t >= 1:
+            _, sd = view.model.predict(view.position[None, :], return_std=True)
+            self.gamma += float(spread(sd[0], self.eid_spread))
         self.controller.record(view.grid.to_unit(view.position))
-        c_k = self.controller.predict(view.state)
+        self.fresh_ck = self.controller.predict(view.state)
+        c_k = self.fresh_ck
+        if self.stale_ck and self.sensing_ck is not None:
+            c_k = self.sensing_ck
         if t < self.warmup:
             i_k = self.uniform
-        else:
-            i_k = density_coefficients(self.eid(view), self.grid_basis)
+        elif self.eid_scaling == "authors":
+            i_k = 0.0025 * (self.eid(view) @ self.grid_basis)
+        else:  # a probability density: clipped at zero and normalised
+            i_k = density_coefficients(np.maximum(self.eid(view), 0.0), self.grid_basis)
         return np.concatenate([c_k, i_k])
 
     # -- the hybrid controller ---------------------------------------------------
@@ -180,11 +213,13 @@ class DiasPolicy:
             if target is not None:
                 return Decision("seeking", target=target)
         mode = "warmup" if t < self.warmup else "sensing"
+        self.sensing_ck = self.fresh_ck
         return Decision(mode, u=self.controller.control(c_bar, i_bar))
 
     def after_move(self, view: RobotView, t: int, decision: Decision) -> None:
-        _, sd = view.model.predict(view.position[None, :], return_std=True)
-        self.gamma += float(spread(sd[0], self.eid_spread))
+        if self.gamma_update == "after_move":
+            _, sd = view.model.predict(view.position[None, :], return_std=True)
+            self.gamma += float(spread(sd[0], self.eid_spread))
         if decision.mode != "seeking":
             self.short_steps = 0
             return

@@ -9,7 +9,7 @@ import statistics
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from dias.bench.authors import AUTHORS_SET, DISPLAY, authors_entry
+from dias.bench.authors import AUTHORS_SET, DISPLAY, authors_count, authors_entry
 from fieldsim.paper import authors_results
 
 
@@ -19,6 +19,7 @@ class Cell:
 
     iterations: list[int]
     successes: int
+    counted: list[int]  # the same trials in the authors' count (dias.bench.authors)
 
     @property
     def n(self) -> int:
@@ -37,9 +38,10 @@ def cells(records: list[dict]) -> dict[tuple[str, str], Cell]:
     """The records grouped by (algorithm, set)."""
     out: dict[tuple[str, str], Cell] = {}
     for r in records:
-        c = out.setdefault((r["algorithm"], r["set"]), Cell([], 0))
+        c = out.setdefault((r["algorithm"], r["set"]), Cell([], 0, []))
         c.iterations.append(int(r["iterations"]))
         c.successes += bool(r["all_found"])
+        c.counted.append(authors_count(r))
     return out
 
 
@@ -63,9 +65,11 @@ def table_md(
     command: str,
     *,
     figure: bool,
+    preset: str | None = None,
 ) -> tuple[str, str]:
     """table.md and the short stdout summary (Table I alone)."""
     by = cells(records)
+    how = "the authors' preset" if preset == "authors" else "our defaults"
     found_rule = sorted({str(r["found_rule"]) for r in records}) or ["?"]
     main = _table(
         ["algorithm", *sets],
@@ -89,10 +93,10 @@ def table_md(
         "",
         *main,
         "",
-        f"Mean ± sd over trials of the iterations until every source was found "
-        f"(found rule: {', '.join(found_rule)}). A trial that did not find every source "
-        f"within its cap ({max_iters} iterations) counts as {max_iters} iterations, which "
-        f"raises the mean, and lowers the success rate k/n.",
+        f"Mean ± sd over trials of the iterations up to and including the last find "
+        f"(found rule: {', '.join(found_rule)}; settings: {how}). A trial that did not "
+        f"find every source within its cap ({max_iters} iterations) counts as {max_iters} "
+        f"iterations, which raises the mean, and lowers the success rate k/n.",
     ]
     if any(a == "oracle" for a, _ in by):
         rows = []
@@ -114,34 +118,7 @@ def table_md(
         ]
     paper = [s for s in sets if s in AUTHORS_SET]
     if paper:
-        theirs = authors_results()["results"]
-        rows = []
-        for s in paper:
-            for a in algorithms:
-                c = by.get((a, s))
-                ref = authors_entry(theirs, s, a)
-                ours = "—" if c is None else f"{_mean_sd(c.mean, c.sd)} ({c.successes}/{c.n})"
-                them = (
-                    "—"
-                    if ref is None
-                    else f"{_mean_sd(ref['iterations_mean'], ref['iterations_sd'])} "
-                    f"({ref['trials']} trials)"
-                )
-                ratio = (
-                    "—"
-                    if c is None or ref is None or not ref["iterations_mean"]
-                    else f"{c.mean / ref['iterations_mean']:.2f}"
-                )
-                rows.append([s, f"{a} ({DISPLAY.get(a, a)})", ours, them, ratio])
-        lines += [
-            "",
-            "## Ours beside the authors' recorded figures",
-            "",
-            *_table(["set", "algorithm", "ours (success)", "authors", "ours / authors"], rows),
-            "",
-            "Authors: the per-trial logs the DIAS authors published (fieldsim/data/"
-            "authors_results.json), which match the paper's Table I; — where they have none.",
-        ]
+        lines += _beside_authors(by, algorithms, paper, preset)
     if figure:
         lines += [
             "",
@@ -157,6 +134,52 @@ def table_md(
         ]
     summary = "\n".join(main)
     return "\n".join(lines) + "\n", summary
+
+
+def label(algorithm: str, preset: str | None) -> str:
+    """A row's name says how it was run: DIAS with the authors' settings is not DIAS."""
+    name = f"{algorithm} ({DISPLAY.get(algorithm, algorithm)})"
+    if algorithm.startswith("dias"):
+        return f"{name}, " + ("authors' settings" if preset == "authors" else "our defaults")
+    return name
+
+
+def _beside_authors(
+    by: dict[tuple[str, str], Cell], algorithms: tuple[str, ...], sets: list[str], preset
+) -> list[str]:
+    """Ours beside the authors' recorded figures, both in the authors' count."""
+    theirs = authors_results()["results"]
+    rows = []
+    for s in sets:
+        for a in algorithms:
+            c = by.get((a, s))
+            ref = authors_entry(theirs, s, a)
+            if c is None:
+                continue
+            mean = statistics.fmean(c.counted)
+            sd = statistics.stdev(c.counted) if c.n > 1 else None
+            ours = f"{_mean_sd(mean, sd)} ({c.successes}/{c.n})"
+            if ref is None:
+                rows.append([s, label(a, preset), ours, "—", "—", "—"])
+                continue
+            them = f"{_mean_sd(ref['iterations_mean'], ref['iterations_sd'])} ({ref['trials']})"
+            se = ((sd or 0) ** 2 / c.n + (ref["iterations_sd"] or 0) ** 2 / ref["trials"]) ** 0.5
+            gap = "—" if se == 0 else f"{(mean - ref['iterations_mean']) / se:+.1f}"
+            ratio = f"{mean / ref['iterations_mean']:.2f}"
+            rows.append([s, label(a, preset), ours, them, ratio, gap])
+    header = ["set", "algorithm", "ours (success)", "authors (trials)", "ours / authors"]
+    return [
+        "",
+        "## Ours beside the authors' recorded figures",
+        "",
+        *_table([*header, "difference / s.e."], rows),
+        "",
+        "Both columns in the authors' count: the iteration of the last find plus one (their "
+        "loop logs the iteration in which it notices that all are found; the table above "
+        "counts up to the last find). Authors: the per-trial logs the DIAS authors published "
+        "(fieldsim/data/authors_results.json), which match the paper's Table I. The last "
+        "column is the difference of the means over its standard error.",
+    ]
 
 
 def iterations_csv(records: list[dict], algorithms: tuple[str, ...], sets: list[str]) -> str:
