@@ -31,7 +31,7 @@ from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
 from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
-from agent.estimate.known_sources import explained, fit_weights
+from agent.estimate.known_sources import residual
 from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
 from agent.policy import SHARING, Decision, Model, Policy
 from agent.samples import SampleSet
@@ -89,6 +89,7 @@ class Brain:
         self.state = np.concatenate([self.grid.to_unit(start), np.zeros(2)])
         self.model: Model = policy.model(self.settings.gp)
         self.samples = SampleSet()
+        self.visited: list[np.ndarray] = []  # where any robot was, as the state messages said
         self.known: dict[int, tuple[float, float]] = {}  # declared source id -> position
         self.positions: dict[int, np.ndarray] = {}
         self.labels = np.full(self.grid.n, robot_id)
@@ -173,6 +174,7 @@ class Brain:
         with self.clock:
             self.positions = {self.id: self.position}
             self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
+            self.visited.extend(self.positions[j] for j in sorted(self.positions))
             self.labels = cell_labels(self.grid, self.positions)
             self.cell = self.labels == self.id
             self.cell.setflags(write=False)
@@ -314,6 +316,10 @@ class Brain:
             got.get(j) is not None and got[j].body.get("done", False) for j in peers
         )
 
+    def seen(self) -> np.ndarray:
+        """Every position a robot reported (where the swarm has sampled), n x 2."""
+        return np.array(self.visited, dtype=float).reshape(-1, 2)
+
     def nothing_left(self) -> bool:
         """This robot's verdict: no undiscovered source can remain in its cell.  It looks at
         the residual, the mean minus what the declared sources explain, so that a source
@@ -321,9 +327,8 @@ class Brain:
         s = self.settings
         known = np.array([self.known[k] for k in sorted(self.known)], dtype=float).reshape(-1, 2)
         points = self.grid.points
-        residual = self.mean - explained(points, known, fit_weights(points, self.mean, known))
         return nothing_left(
-            points, residual, self.std, self.cell, known, self.samples.X,
+            points, residual(points, self.mean, known), self.std, self.cell, known, self.seen(),
             s.stop_beta, s.stop_level, s.stop_radius, s.stop_cover,
         )  # fmt: skip
 
@@ -380,6 +385,7 @@ class _View:
     std = property(lambda self: self._b.std)
     model = property(lambda self: self._b.model)
     X = property(lambda self: self._b.samples.X)
+    seen = property(lambda self: self._b.seen())
     y = property(lambda self: self._b.samples.y)
     known = property(lambda self: MappingProxyType(self._b.known))
 

@@ -108,6 +108,10 @@ class RobotView(Protocol):
         """The measured values at ``X``."""
 
     @property
+    def seen(self) -> np.ndarray:
+        """Every position any robot reported being at (where the swarm sampled), n x 2."""
+
+    @property
     def known(self) -> Mapping[int, tuple[float, float]]:
         """Declared sources: id -> position."""
 

@@ -28,9 +28,25 @@ def lcb(mean: np.ndarray, std: np.ndarray, beta: float, kind: str = "std") -> np
     return mean - beta * spread(std, kind)
 
 
+def beyond(points: np.ndarray, region: np.ndarray, known: np.ndarray, radius: float) -> np.ndarray:
+    """The points of ``region`` (a mask) farther than ``radius`` from every known source."""
+    mask = np.asarray(region, dtype=bool).copy()
+    for q in np.asarray(known, dtype=float).reshape(-1, 2):
+        mask &= np.hypot(*(points - q).T) > radius
+    return mask
+
+
+def gaps(points: np.ndarray, mask: np.ndarray, samples: np.ndarray, cover: float) -> np.ndarray:
+    """The points of ``mask`` farther than ``cover`` from every sample."""
+    out = np.asarray(mask, dtype=bool).copy()
+    if len(samples) and out.any():
+        out[out] = cKDTree(samples).query(points[out])[0] > cover
+    return out
+
+
 def nothing_left(
     points: np.ndarray,
-    mean: np.ndarray,
+    residual: np.ndarray,
     std: np.ndarray,
     region: np.ndarray,
     known: np.ndarray,
@@ -45,16 +61,12 @@ def nothing_left(
     Every point of it farther than ``radius`` from the ``known`` source positions must be
     within ``cover`` of a sample (a model fitted to few samples is confident where it has
     seen nothing, so its bound alone proves little), and there the upper confidence bound
-    mu + beta sigma must be below ``level``.
+    of the ``residual`` (the mean less what the known sources explain), residual + beta
+    sigma, must be below ``level``.
     """
-    mask = np.asarray(region, dtype=bool).copy()
-    for q in np.asarray(known, dtype=float).reshape(-1, 2):
-        mask &= np.hypot(*(points - q).T) > radius
+    mask = beyond(points, region, known, radius)
     if not mask.any():
         return True
-    if len(samples) == 0:
+    if gaps(points, mask, samples, cover).any():
         return False
-    gaps, _ = cKDTree(samples).query(points[mask])
-    if float(np.max(gaps)) > cover:
-        return False
-    return float(np.max(ucb(mean[mask], std[mask], beta))) < level
+    return float(np.max(ucb(residual[mask], std[mask], beta))) < level

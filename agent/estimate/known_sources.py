@@ -51,3 +51,8 @@ def explained(
     if len(known) == 0:
         return np.zeros(len(points))
     return gaussian_densities(points, known, variance) @ weights
+
+
+def residual(points: np.ndarray, mean: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """``mean`` less what the ``known`` sources explain, with the default model."""
+    return mean - explained(points, known, fit_weights(points, mean, known))

@@ -32,9 +32,10 @@ import numpy as np
 from agent.control.basis import WEIGHTS, CosineBasis, density_coefficients
 from agent.control.ergodic import ErgodicController, ErgodicSettings
 from agent.control.mpc import MpcSettings
-from agent.estimate.acquisition import SPREADS, lcb, spread
+from agent.estimate.acquisition import SPREADS, beyond, gaps, lcb, spread, ucb
 from agent.estimate.gp import GaussianProcess
 from agent.estimate.grid import Grid
+from agent.estimate.known_sources import residual
 from agent.estimate.peaks import authors_peaks, candidate_peaks
 from agent.params import finite, non_negative, one_of, positive, whole
 from agent.policy import Decision, RobotView, TargetProvider
@@ -178,6 +179,32 @@ class DiasPolicy:
         near_stuck = any(np.hypot(*(p - q)) < self.stuck_radius for q in self.stuck)
         return not (near_found or near_stuck)
 
+    def endgame_gap(self, view: RobotView) -> np.ndarray | None:
+        """With ``stop=self``: once the seen part of the cell holds nothing credible (the
+        residual's upper bound is below the stop level there, so no peak there is a
+        source by the stop's own test), the nearest point not yet seen, so that the swarm
+        can become sure it is done; None otherwise.  Ergodic sensing alone leaves corners
+        unseen for hundreds of iterations, and with tau(t) below zero DIAS seeks every
+        bump of the mean."""
+        s = view.settings
+        if s.stop != "self":
+            return None
+        points = view.grid.points
+        known = np.array([view.known[k] for k in sorted(view.known)], dtype=float).reshape(-1, 2)
+        region = beyond(points, view.cell, known, s.stop_radius)
+        unseen = gaps(points, region, view.seen, s.stop_cover)
+        seen = region & ~unseen
+        if not unseen.any():
+            return None
+        rest = residual(points, view.mean, known)
+        if (
+            seen.any()
+            and float(np.max(ucb(rest[seen], view.std[seen], s.stop_beta))) >= s.stop_level
+        ):
+            return None
+        candidates = points[unseen]
+        return candidates[int(np.argmin(np.hypot(*(candidates - view.position).T)))]
+
     # -- active sensing: EID coefficients and trajectory statistics ---------------
     def eid(self, view: RobotView) -> np.ndarray:
         """Expected information density I(q) on the grid (Eq. 9), clipped at zero."""
@@ -209,6 +236,9 @@ class DiasPolicy:
         assert averaged is not None
         c_bar, i_bar = averaged[: self.n], averaged[self.n :]
         if t >= self.warmup:
+            gap = self.endgame_gap(view)
+            if gap is not None:  # nothing credible where the swarm has been: look elsewhere
+                return Decision("sensing", target=gap)
             target = self.seeker.propose(view, t, self.potential_source(view, t))
             if target is not None:
                 return Decision("seeking", target=target)
