@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from fieldsim.generate import random_scenario
-from fieldsim.paper import PAPER_SETS, paper_trial
+from fieldsim.paper import SET_HELP, SETS, paper_trial
 from fieldsim.scenario import Scenario
 from swarm.cliutil import OneLineParser, UsageError
 
@@ -23,9 +23,9 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     choice = where.add_mutually_exclusive_group()
     choice.add_argument(
         "--set",
-        choices=PAPER_SETS,
+        choices=SETS,
         metavar="NAME",
-        help=f"one of the paper's scenario sets: {', '.join(PAPER_SETS)} (3, 5 or 7 sources)",
+        help=f"a named scenario set: {SET_HELP}",
     )
     choice.add_argument(
         "--scenario", type=Path, metavar="FILE", help="a scenario JSON file (see the README)"
@@ -37,13 +37,13 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         help="a random map with M sources, generated from --seed",
     )
     where.add_argument(
-        "--trial", type=int, metavar="K", help="which trial of the paper set to run (default 0)"
+        "--trial", type=int, metavar="K", help="which trial of the set to run (default 0)"
     )
     where.add_argument(
         "--robots",
         type=int,
         metavar="N",
-        help="team size; for a paper set or file, the first N of its robot starts "
+        help="team size; for a named set or file, the first N of its robot starts "
         "(default: all of them); for a random map, N generated starts (default 3)",
     )
     where.add_argument(

@@ -1,7 +1,13 @@
-"""The paper's scenario set (3, 5 and 7 sources), shipped as package data.
+"""The named scenario sets, shipped as package data: the paper's and our hard ones.
 
-A trial pairs one source case with one robot start set:
-``trial = len(robot_starts) * case + start``, matching the authors' scripts.
+- ``paper3``, ``paper5``, ``paper7``: the paper's 3, 5 and 7 sources
+  (``data/paper_scenarios.json``, from the authors' scripts);
+- ``hard4``, ``hard6``, ``hard8``: ours, not the paper's, 4, 6 and 8 sources with some
+  close together and near an edge, the team starting in a corner
+  (``data/hard_scenarios.json``, made by ``fieldsim.hard``).
+
+A trial pairs one source case (a map) with one robot start set:
+``trial = n_starts * case + start``, matching the authors' scripts.
 """
 
 from __future__ import annotations
@@ -15,64 +21,100 @@ from typing import Any
 from fieldsim.models.gaussian import Source
 from fieldsim.scenario import Scenario, ScenarioError
 
-__all__ = ["PAPER_SETS", "authors_results", "n_trials", "paper_trial", "provenance"]
+__all__ = [
+    "HARD_SETS",
+    "PAPER_SETS",
+    "SETS",
+    "SET_HELP",
+    "authors_results",
+    "n_trials",
+    "paper_trial",
+    "provenance",
+]
 
 PAPER_SETS = ("paper3", "paper5", "paper7")
-_GROUP = {"paper3": "3", "paper5": "5", "paper7": "7"}
+HARD_SETS = ("hard4", "hard6", "hard8")
+SETS = PAPER_SETS + HARD_SETS
+SET_HELP = (
+    f"{', '.join(PAPER_SETS)}: the paper's (3, 5 or 7 sources); {', '.join(HARD_SETS)}: "
+    "ours, harder (4, 6 or 8 sources, two of them 1.5-2.2 m apart and one 0.8-1.3 m "
+    "from an edge, the team starting in a corner)"
+)
+"""The sets in a sentence, for --help texts."""
+
+_FILE = {"paper": "paper_scenarios.json", "hard": "hard_scenarios.json"}
 
 
 def _read_json(filename: str) -> Any:
     return json.loads(resources.files("fieldsim").joinpath("data", filename).read_text("utf-8"))
 
 
-@lru_cache(maxsize=1)
-def _paper() -> dict[str, Any]:
-    return _read_json("paper_scenarios.json")
+@lru_cache(maxsize=2)
+def _data(kind: str) -> dict[str, Any]:
+    return _read_json(_FILE[kind])
 
 
-def _group(set_name: str) -> dict[str, Any]:
-    if set_name not in _GROUP:
-        raise ScenarioError(
-            f"unknown paper set {set_name!r}; expected one of {', '.join(PAPER_SETS)}"
-        )
-    return _paper()["scenarios"][_GROUP[set_name]]
+@lru_cache(maxsize=len(SETS))
+def _cases(set_name: str) -> tuple[dict[str, Any], list[tuple[list[Source], list[Any]]]]:
+    """The set's file, and its cases as (sources, robot start sets) each."""
+    if set_name not in SETS:
+        raise ScenarioError(f"unknown set {set_name!r}; expected one of {', '.join(SETS)}")
+    if set_name in PAPER_SETS:
+        top = _data("paper")
+        g = top["scenarios"][set_name.removeprefix("paper")]
+        cases = [
+            (
+                [
+                    Source(tuple(p), g["source_variances"][k], g["source_weights"][k])
+                    for k, p in enumerate(positions)
+                ],
+                g["robot_starts"],
+            )
+            for positions in g["source_cases"]
+        ]
+    else:
+        top = _data("hard")
+        cases = [
+            (
+                [Source(tuple(s["position"]), s["variance"], s["weight"]) for s in m["sources"]],
+                m["robot_starts"],
+            )
+            for m in top["sets"][set_name]["maps"]
+        ]
+    return top, cases
 
 
 def n_trials(set_name: str) -> int:
     """Number of trials in a set: source cases x robot start sets."""
-    g = _group(set_name)
-    return len(g["source_cases"]) * len(g["robot_starts"])
+    _, cases = _cases(set_name)
+    return len(cases) * len(cases[0][1])
 
 
 def paper_trial(set_name: str, trial: int) -> Scenario:
-    """Scenario for one paper trial: case = trial // n_starts, start = trial % n_starts."""
-    g = _group(set_name)
+    """Scenario for one trial of any named set (paper or hard):
+    case = trial // n_starts, start = trial % n_starts."""
+    top, cases = _cases(set_name)
     total = n_trials(set_name)
     if isinstance(trial, bool) or not isinstance(trial, numbers.Integral):
         raise ScenarioError(f"trial must be an integer, got {trial!r}")
     trial = int(trial)
     if not 0 <= trial < total:
         raise ScenarioError(f"trial {trial} is out of range for {set_name} (0-{total - 1})")
-    case, start = divmod(trial, len(g["robot_starts"]))
-    positions = g["source_cases"][case]
-    sources = tuple(
-        Source(tuple(p), g["source_variances"][k], g["source_weights"][k])
-        for k, p in enumerate(positions)
-    )
-    top = _paper()
+    case, start = divmod(trial, len(cases[0][1]))
+    sources, starts = cases[case]
     return Scenario(
         map=tuple(tuple(r) for r in top["map"]),
         noise_std=top["noise_std"],
         found_radius=top["found_radius"],
-        sources=sources,
-        robot_starts=tuple(tuple(p) for p in g["robot_starts"][start]),
+        sources=tuple(sources),
+        robot_starts=tuple(tuple(p) for p in starts[start]),
         name=f"{set_name}/trial{trial:02d}",
     )
 
 
-def provenance() -> str:
-    """Where the paper scenario figures come from (repository, files, commit)."""
-    return str(_paper()["provenance"])
+def provenance(set_name: str = "paper3") -> str:
+    """Where a set's scenario figures come from (the paper's: repository, files, commit)."""
+    return str(_cases(set_name)[0]["provenance"])
 
 
 def authors_results() -> dict[str, Any]:

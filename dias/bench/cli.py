@@ -14,6 +14,7 @@ import textwrap
 from pathlib import Path
 
 from agent.cli_args import SETTING_NAMES
+from agent.presets import PRESETS
 from agent.settings import DEFAULT_MAX_ITERS
 from dias.bench.runner import Interrupted, run_tasks
 from dias.bench.store import TRIALS_FILE, open_records, read_records
@@ -26,13 +27,17 @@ from dias.bench.tasks import (
     Task,
     make_tasks,
 )
-from fieldsim import PAPER_SETS, ScenarioError
+from fieldsim import ScenarioError
+from fieldsim.paper import SET_HELP
 from swarm.cliutil import OneLineParser, make_out_dir, run_tool
 
 EPILOG = """\
 examples:
   dias-bench --algorithms dias,greedybo --sets paper3,paper5 --trials 30 --out runs/b1
       the first 30 trials of two paper sets, for two algorithms
+  dias-bench --sets hard4,hard6,hard8 --max-iters 300 --out runs/hard
+      our hard sets (sources close together, the team in a corner; no
+      authors' figures to compare with)
   dias-bench --scenario-dir my_maps --algorithms dias --out runs/b2
       every my_maps/*.json scenario, as one set named my_maps
   dias-bench --quick --out runs/ci
@@ -59,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=textwrap.fill(
             "Run algorithms x scenario sets x trials in worker processes, append each "
             "finished trial to OUT/trials.jsonl, and write the paper's Table I (OUT/table.md, "
-            "with the authors' figures beside ours) and Fig. 2 (OUT/fig2.png).",
+            "with the authors' figures beside ours on the paper sets) and Fig. 2 "
+            "(OUT/fig2.png).",
             78,
         ),
         epilog=EPILOG,
@@ -74,8 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     what.add_argument(
         "--sets",
         metavar="S,T,...",
-        help=f"comma list of paper sets: {', '.join(PAPER_SETS)} "
-        "(default: all, or none with --scenario-dir)",
+        help=f"comma list of named sets: {SET_HELP} (default: the paper's, "
+        "or none with --scenario-dir)",
     )
     what.add_argument(
         "--scenario-dir",
@@ -105,7 +111,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="change one algorithm setting for every run, e.g. -p beta=3 (repeatable)",
+        help="change one setting for every run that has it, e.g. -p beta=3 (repeatable)",
+    )
+    what.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="a named bundle of -p settings, before your own: 'authors' runs DIAS as its "
+        "authors did (docs/algorithm.md)",
     )
     what.add_argument(
         "--quick",
@@ -164,7 +176,9 @@ def bench(args: argparse.Namespace, command: str) -> int | str:
     records = [have[t.key] for t in tasks if t.key in have]
     sets = list(dict.fromkeys(t.set for t in tasks))
     figure = not args.no_figure and bool(records)
-    text, summary = table_md(records, algorithms, sets, max_iters, command, figure=figure)
+    text, summary = table_md(
+        records, algorithms, sets, max_iters, command, figure=figure, preset=args.preset
+    )
     (out / "table.md").write_text(text, encoding="utf-8")
     (out / "iterations.csv").write_text(iterations_csv(records, algorithms, sets), encoding="utf-8")
     written = [out / "table.md", out / "iterations.csv"]

@@ -11,14 +11,16 @@ import hashlib
 import json
 import re
 import sys
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
+from agent.presets import preset_assignments
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.bench.authors import authors_entry
-from fieldsim import PAPER_SETS, Scenario, n_trials, paper_trial
+from fieldsim import PAPER_SETS, SETS, Scenario, n_trials, paper_trial
 from fieldsim.paper import authors_results
 from swarm.cliutil import UsageError
 
@@ -172,10 +174,12 @@ def load_sets(args: argparse.Namespace) -> dict[str, list[tuple[int, Scenario]]]
     if stop is None:
         stop = QUICK_TRIALS if args.quick else DEFAULT_TRIALS
     if args.sets is not None:
-        names = _comma_list(args.sets, PAPER_SETS, "sets")
-    else:
+        names = _comma_list(args.sets, SETS, "sets")
+    else:  # the hard sets are opt-in
         names = [] if args.scenario_dir is not None else list(PAPER_SETS)
-    pools: dict[str, list[Any]] = {name: list(range(n_trials(name))) for name in names}
+    pools: dict[str, list[Callable[[], Scenario]]] = {
+        name: [partial(paper_trial, name, t) for t in range(n_trials(name))] for name in names
+    }
     files: list[Path] = []
     if args.scenario_dir is not None:
         d = args.scenario_dir
@@ -187,7 +191,7 @@ def load_sets(args: argparse.Namespace) -> dict[str, list[tuple[int, Scenario]]]
         dir_name = d.resolve().name or "scenarios"
         if dir_name in pools:
             raise UsageError(f"--scenario-dir {d}: its name {dir_name!r} is already a set")
-        pools[dir_name] = files
+        pools[dir_name] = [partial(Scenario.load, f) for f in files]
     sets: dict[str, list[tuple[int, Scenario]]] = {}
     notes = []
     for name, pool in pools.items():
@@ -199,10 +203,7 @@ def load_sets(args: argparse.Namespace) -> dict[str, list[tuple[int, Scenario]]]
             )
         if not chosen:
             continue
-        if name in PAPER_SETS:
-            sets[name] = [(t, paper_trial(name, t)) for t in chosen]
-        else:
-            sets[name] = [(t, Scenario.load(pool[t])) for t in chosen]
+        sets[name] = [(t, pool[t]()) for t in chosen]
     if not sets:
         raise UsageError(f"--trials {args.trials}: no set has trials in that range")
     for note in notes:
@@ -236,7 +237,9 @@ def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ..
         algorithms = list(POLICIES)
     sets = load_sets(args)
     example = next(iter(sets.values()))[0][1]
-    overrides = split_overrides(list(args.param), algorithms, example)
+    overrides = split_overrides(
+        preset_assignments(args.preset) + list(args.param), algorithms, example
+    )
     tasks = [
         Task(
             algorithm=a,
