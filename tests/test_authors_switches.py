@@ -66,6 +66,7 @@ def test_equal_weights_make_one_round_the_plain_mean_of_self_and_neighbours() ->
     assert metropolis_weights(2, {1: 1, 2: 3}) != w
 
 
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")  # the 1e-5 floor
 def test_refitting_afresh_with_restarts_finds_scikit_learns_optimum() -> None:
     rng = np.random.default_rng(1)
     X = rng.uniform(0, 10, (40, 2))

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from agent.settings import Settings
 from dias.sim import simulate
 from fieldsim import paper_trial
 from swarm.codec import decode
@@ -84,23 +85,39 @@ def test_processes_match_in_process_swarm_exactly(local_run) -> None:
     assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_shared_data_baseline_matches_in_process_swarm_exactly(tmp_path) -> None:
-    """GMES: every sample to every peer, seeded random draws, held targets; same bits."""
-    out = tmp_path / "gmes"
-    args = ["--set", "paper3", "--trial", "0", "--policy", "gmes", "--max-iters", "25"]
+@pytest.mark.parametrize(
+    ("set_name", "trial", "policy", "max_iters", "params"),
+    [
+        # GMES: every sample to every peer, seeded random draws, held targets
+        ("paper3", 0, "gmes", 25, []),
+        # DIAS+ on a hard map, stopping by itself: no supervisor decides when it ends
+        ("hard4", 1, "dias_plus", 300, ["-p", "stop=self"]),
+    ],
+    ids=["gmes", "dias_plus-stop-self"],
+)
+def test_other_policies_match_in_process_swarm_exactly(
+    tmp_path, set_name, trial, policy, max_iters, params
+) -> None:
+    out = tmp_path / policy
+    args = ["--set", set_name, "--trial", str(trial), "--policy", policy]
     proc = subprocess.run(
-        ["bash", str(LOCAL_SH), *args, "--out", str(out), "--quiet"],
+        ["bash", str(LOCAL_SH), *args, "--max-iters", str(max_iters), *params, "--out", str(out)],
         capture_output=True,
         text=True,
-        timeout=180,
+        timeout=300,
         env=ENV,
     )
     assert proc.returncode == 0, proc.stderr
     zenoh = json.loads((out / "result.json").read_text())
-    sim = simulate(paper_trial("paper3", 0), policy="gmes", max_iters=25)
-    assert zenoh["iterations"] == sim["iterations"] == 25
-    for key in ("trajectories", "modes", "targets", "sources", "wrmse"):
+    settings = Settings().with_overrides([tuple(params[1].split("="))] if params else [])
+    sim = simulate(
+        paper_trial(set_name, trial), policy=policy, max_iters=max_iters, settings=settings
+    )
+    assert zenoh["iterations"] == sim["iterations"]
+    for key in ("trajectories", "modes", "targets", "sources", "wrmse", "stop"):
         assert zenoh[key] == sim[key], key
+    if params:  # it stopped by itself, having found everything, before the cap
+        assert zenoh["stop"]["at"] < max_iters and zenoh["stop"]["missed"] == 0
 
 
 def test_recording_holds_every_published_message(local_run) -> None:
