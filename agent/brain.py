@@ -31,7 +31,7 @@ from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
 from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
-from agent.estimate.known_sources import residual
+from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
 from agent.policy import SHARING, Decision, Model, Policy
 from agent.samples import SampleSet
@@ -325,7 +325,7 @@ class Brain:
         the residual, the mean minus what the declared sources explain, so that a source
         hidden by a found neighbour's tail still counts as left."""
         s = self.settings
-        known = np.array([self.known[k] for k in sorted(self.known)], dtype=float).reshape(-1, 2)
+        known = known_positions(self.known)
         points = self.grid.points
         return nothing_left(
             points, residual(points, self.mean, known), self.std, self.cell, known, self.seen(),

@@ -16,6 +16,11 @@ import numpy as np
 from scipy.optimize import nnls
 
 
+def known_positions(known) -> np.ndarray:
+    """Declared sources (id -> position) as a k x 2 array, in id order."""
+    return np.array([known[k] for k in sorted(known)], dtype=float).reshape(-1, 2)
+
+
 def gaussian_densities(points: np.ndarray, centres: np.ndarray, variance: float) -> np.ndarray:
     """N(q; c_k, variance I) for every point q (rows) and centre c_k (columns)."""
     d2 = np.sum((points[:, None, :] - centres[None, :, :]) ** 2, axis=-1)

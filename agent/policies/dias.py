@@ -35,7 +35,7 @@ from agent.control.mpc import MpcSettings
 from agent.estimate.acquisition import SPREADS, beyond, gaps, lcb, spread, ucb
 from agent.estimate.gp import GaussianProcess
 from agent.estimate.grid import Grid
-from agent.estimate.known_sources import residual
+from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.peaks import authors_peaks, candidate_peaks
 from agent.params import finite, non_negative, one_of, positive, whole
 from agent.policy import Decision, RobotView, TargetProvider
@@ -190,7 +190,7 @@ class DiasPolicy:
         if s.stop != "self":
             return None
         points = view.grid.points
-        known = np.array([view.known[k] for k in sorted(view.known)], dtype=float).reshape(-1, 2)
+        known = known_positions(view.known)
         region = beyond(points, view.cell, known, s.stop_radius)
         unseen = gaps(points, region, view.seen, s.stop_cover)
         seen = region & ~unseen

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from agent.estimate.acquisition import lcb, spread
-from agent.estimate.known_sources import explained, fit_weights
+from agent.estimate.known_sources import explained, fit_weights, known_positions
 from agent.estimate.peaks import candidate_peaks
 from agent.params import non_negative, positive
 from agent.policies.dias import DiasPolicy
@@ -53,7 +53,7 @@ class DiasPlusPolicy(DiasPolicy):
     def _explain(self, view: RobotView) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(known positions, their fitted weights, the grid residual) for this iteration's
         mean; recomputed when the mean or the declared sources change."""
-        known = np.array([view.known[k] for k in sorted(view.known)], dtype=float).reshape(-1, 2)
+        known = known_positions(view.known)
         cached = self._cache
         if cached is None or cached[0] is not view.mean or not np.array_equal(cached[1], known):
             w = fit_weights(
