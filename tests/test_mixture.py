@@ -1,0 +1,71 @@
+"""Source-term estimation against fields whose sources are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent.estimate.grid import Grid
+from agent.estimate.mixture import fit_sources
+from agent.estimate.peaks import candidate_peaks
+from fieldsim import paper_trial
+from fieldsim.models.gaussian import GaussianField, Source
+
+GRID = Grid()
+BOUNDS = np.array([[0.0, 10.0], [0.0, 10.0]])
+
+
+def _nearest(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each row of a, the distance to the nearest row of b."""
+    if len(b) == 0:
+        return np.full(len(a), np.inf)
+    return np.min(np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1)), axis=1)
+
+
+def _fit(values: np.ndarray, known=()) -> np.ndarray:
+    known = np.asarray(known, dtype=float).reshape(-1, 2)
+    return fit_sources(GRID.points, values, known, 0.85, 0.03, BOUNDS).positions
+
+
+def test_a_ridge_of_three_sources_is_three_sources_not_its_maximum() -> None:
+    """Three sources 1.6-1.9 m apart in a row make one ridge: the mean's only peak lies
+    more than the found radius (0.4 m) from every source.  The fit finds all three."""
+    truth = np.array([[3.43, 2.89], [5.06, 3.80], [6.54, 4.45]])
+    field = GaussianField([Source(tuple(p), 0.85, 1.05) for p in truth])
+    values = field(GRID.points)
+    peaks = candidate_peaks(GRID, values)
+    assert len(peaks) == 1 and _nearest(peaks, truth)[0] > 0.4  # what DIAS would seek
+    found = _fit(values)
+    assert len(found) == 3
+    assert np.all(_nearest(truth, found) < 0.1)
+
+
+@pytest.mark.parametrize("gap", [1.5, 1.8, 2.2])
+def test_the_neighbour_of_a_declared_source_is_found_with_other_variances(gap: float) -> None:
+    """Sources of variance 0.75 and 0.95 (the model assumes 0.85), one declared: the fit
+    places one new source, within the found radius of the other."""
+    a, b = np.array([4.0, 5.0]), np.array([4.0 + gap, 5.0])
+    field = GaussianField([Source(tuple(a), 0.75, 1.0), Source(tuple(b), 0.95, 1.1)])
+    found = _fit(field(GRID.points), known=[a])
+    assert len(found) == 1
+    assert np.hypot(*(found[0] - b)) < 0.4
+
+
+@pytest.mark.parametrize("set_name", ["hard4", "hard6", "paper7"])
+def test_every_source_of_a_set_is_recovered_from_the_true_field(set_name: str) -> None:
+    """On each map of the set (every third trial: the start groups share maps), the fit
+    of the noise-free field has one source within the found radius of each true one,
+    and no other."""
+    trials = range(0, 30, 3) if set_name.startswith("hard") else range(10)
+    for trial in trials:
+        sc = paper_trial(set_name, trial)
+        truth = np.array([s.position for s in sc.sources])
+        found = _fit(sc.field()(GRID.points))
+        assert len(found) == len(truth), (trial, found)
+        assert np.all(_nearest(truth, found) < 0.4), trial
+
+
+def test_nothing_is_estimated_where_the_field_is_below_the_level() -> None:
+    weak = GaussianField([Source((5.0, 5.0), 0.85, 0.1)])  # peak 0.019 < 0.03
+    assert len(_fit(weak(GRID.points))) == 0
+    assert len(_fit(np.zeros(GRID.n))) == 0
