@@ -46,12 +46,14 @@ class Settings:
     # stop), or the robots agree that nothing is left (``self``): in every cell, beyond
     # ``stop_radius`` of every declared source, every point is within ``stop_cover`` of a
     # sample and the UCB of the residual (the mean minus what the declared sources
-    # explain) is below ``stop_level``
+    # explain) is below ``stop_level``; a DIAS robot then covers what is left unseen of
+    # its cell, once at most ``stop_endgame`` of it is (before, ergodic sensing covers more)
     stop: str = "supervisor"
     stop_beta: float = 2.0
     stop_level: float = 0.1
     stop_radius: float = 0.5
-    stop_cover: float = 1.0
+    stop_cover: float = 1.5
+    stop_endgame: float = 0.2
 
     def __post_init__(self) -> None:
         one_of("settings", "found_rule", self.found_rule, FOUND_RULES)
@@ -63,6 +65,8 @@ class Settings:
         one_of("settings", "stop", self.stop, STOPS)
         non_negative("settings", stop_beta=self.stop_beta, stop_radius=self.stop_radius)
         positive("settings", stop_level=self.stop_level, stop_cover=self.stop_cover)
+        if not 0.0 <= self.stop_endgame <= 1.0:
+            raise ValueError(f"settings: stop_endgame must be in [0, 1], got {self.stop_endgame!r}")
         if self.found_radius is not None:
             positive("settings", found_radius=self.found_radius)
 

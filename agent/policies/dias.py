@@ -180,12 +180,13 @@ class DiasPolicy:
         return not (near_found or near_stuck)
 
     def endgame_gap(self, view: RobotView) -> np.ndarray | None:
-        """With ``stop=self``: once the seen part of the cell holds nothing credible (the
-        residual's upper bound is below the stop level there, so no peak there is a
-        source by the stop's own test), the nearest point not yet seen, so that the swarm
-        can become sure it is done; None otherwise.  Ergodic sensing alone leaves corners
-        unseen for hundreds of iterations, and with tau(t) below zero DIAS seeks every
-        bump of the mean."""
+        """With ``stop=self``: once at most ``stop_endgame`` of the cell is unseen and the
+        seen part holds nothing credible (the residual's upper bound is below the stop
+        level there, so no peak there is a source by the stop's own test), the nearest
+        point not yet seen, so that the swarm can become sure it is done; None otherwise.
+        Ergodic sensing alone leaves corners unseen for hundreds of iterations, and with
+        tau(t) below zero DIAS seeks every bump of the mean; started earlier, this greedy
+        cover slows the finds (paper3 trial 2: last find 170 against 49)."""
         s = view.settings
         if s.stop != "self":
             return None
@@ -194,7 +195,7 @@ class DiasPolicy:
         region = beyond(points, view.cell, known, s.stop_radius)
         unseen = gaps(points, region, view.seen, s.stop_cover)
         seen = region & ~unseen
-        if not unseen.any():
+        if not unseen.any() or unseen.sum() > s.stop_endgame * region.sum():
             return None
         rest = residual(points, view.mean, known)
         if (

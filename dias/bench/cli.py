@@ -125,30 +125,40 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"{QUICK_TRIALS} trials per set and --max-iters {QUICK_MAX_ITERS}, "
         "unless given explicitly",
     )
-    how = p.add_argument_group("how")
-    how.add_argument(
+    add_run_options(
+        p.add_argument_group("how"),
+        "runs/bench",
+        "trials.jsonl, table.md, iterations.csv and fig2.png",
+        "fig2.png",
+    )
+    return p
+
+
+def add_run_options(group, out: str, outputs: str, figure: str) -> None:
+    """--jobs, --out, --quiet and --no-figure: how a benchmark or a study runs."""
+    group.add_argument(
         "--jobs",
         type=int,
         default=os.cpu_count() or 1,
         metavar="N",
         help="worker processes (default: all cores, here %(default)s); 1 runs in this process",
     )
-    how.add_argument(
+    group.add_argument(
         "--out",
         type=Path,
-        default=Path("runs/bench"),
+        default=Path(out),
         metavar="DIR",
-        help="where trials.jsonl, table.md, iterations.csv and fig2.png go (default runs/bench)",
+        help=f"where {outputs} go (default {out})",
     )
-    how.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
-    how.add_argument("--no-figure", action="store_true", help="do not draw fig2.png")
-    return p
+    group.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    group.add_argument("--no-figure", action="store_true", help=f"do not draw {figure}")
 
 
-def bench(args: argparse.Namespace, command: str) -> int | str:
-    """Run what is missing, then write the outputs from every matching record."""
-    tasks, max_iters, algorithms = make_tasks(args)
-    out = make_out_dir(args.out)
+def run_missing(
+    tasks: list[Task], out: Path, jobs: int, quiet: bool
+) -> tuple[dict[str, dict], list[tuple[Task, BaseException]]] | int:
+    """Run the ``tasks`` not yet recorded in ``out/trials.jsonl``; every record there by
+    key, and the failures; or 130 when interrupted (what finished is kept)."""
     path = out / TRIALS_FILE
     have, bad = read_records(path)
     if bad:
@@ -164,7 +174,7 @@ def bench(args: argparse.Namespace, command: str) -> int | str:
     if todo:
         with open_records(path) as sink:
             try:
-                _, failures = run_tasks(todo, args.jobs, sink, args.quiet)
+                _, failures = run_tasks(todo, jobs, sink, quiet)
             except Interrupted:
                 print(
                     f"{PROG}: interrupted; finished trials are kept in {path} "
@@ -173,6 +183,31 @@ def bench(args: argparse.Namespace, command: str) -> int | str:
                 )
                 return 130
         have, _ = read_records(path)
+    return have, failures
+
+
+def report_failures(failures: list[tuple[Task, BaseException]]) -> int:
+    """One line for the trials that failed to run; the exit status (1, or 0 if none)."""
+    if not failures:
+        return 0
+    task, err = failures[0]
+    print(
+        f"{PROG}: error: {len(failures)} trial(s) failed to run (first: {task.algorithm} on "
+        f"{task.scenario.name}: {' '.join(str(err).split()) or type(err).__name__}); "
+        "rerun to retry them",
+        file=sys.stderr,
+    )
+    return 1
+
+
+def bench(args: argparse.Namespace, command: str) -> int | str:
+    """Run what is missing, then write the outputs from every matching record."""
+    tasks, max_iters, algorithms = make_tasks(args)
+    out = make_out_dir(args.out)
+    ran = run_missing(tasks, out, args.jobs, args.quiet)
+    if isinstance(ran, int):
+        return ran
+    have, failures = ran
     records = [have[t.key] for t in tasks if t.key in have]
     sets = list(dict.fromkeys(t.set for t in tasks))
     figure = not args.no_figure and bool(records)
@@ -189,16 +224,7 @@ def bench(args: argparse.Namespace, command: str) -> int | str:
         written.append(out / "fig2.png")
     print(summary)
     print(f"{len(records)} trials; wrote {', '.join(map(str, written))}")
-    if failures:
-        task, err = failures[0]
-        print(
-            f"{PROG}: error: {len(failures)} trial(s) failed to run (first: {task.algorithm} on "
-            f"{task.scenario.name}: {' '.join(str(err).split()) or type(err).__name__}); "
-            "rerun to retry them",
-            file=sys.stderr,
-        )
-        return 1
-    return 0
+    return report_failures(failures)
 
 
 def main(argv: list[str] | None = None) -> int:

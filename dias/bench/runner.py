@@ -46,6 +46,7 @@ def run_one(task: Task) -> dict[str, Any]:
             "iterations_run": result["iterations_run"],
             "found_rule": result["found_rule"],
             "decision_ms_median": result["decision_ms_median"],
+            "stop": result["stop"],
             "wall_s": result["timing"]["wall_s"],
             "wrmse": result["wrmse"],
         }

@@ -1,0 +1,1 @@
+"""Studies: parameter sweeps over benchmark trials, each with its own table and figure."""

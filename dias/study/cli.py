@@ -1,0 +1,114 @@
+"""The ``dias-study`` command: sweeps over benchmark trials, one subcommand per study.
+
+Exit status: 0 when the study completed, 1 when some trials failed to run, 2 for bad
+input, 130 when interrupted (finished trials are kept and a rerun resumes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import textwrap
+
+from dias.bench.cli import add_run_options, report_failures, run_missing
+from dias.study import stop
+from fieldsim import ScenarioError
+from fieldsim.paper import SET_HELP
+from swarm.cliutil import OneLineParser, make_out_dir, run_tool
+
+PROG = "dias-study"
+ALL_SETS = "paper3,paper5,paper7,hard4,hard6,hard8"
+
+EPILOG = """\
+examples:
+  dias-study stop --out runs/stop
+      DIAS+ with -p stop=self for stop_beta 0, 1, 2 and 3 on every paper and
+      hard trial (720 trials, about an hour on 2 cores)
+  dias-study stop --trials 5 --betas 1,2 --out runs/stop-small
+      the first 5 trials of each set, two confidences
+
+The trials are dias-bench's, recorded in OUT/trials.jsonl: rerunning with the
+same --out runs only what is missing.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(
+        prog=PROG,
+        description="Sweeps over benchmark trials, each writing a table and a figure.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="study", required=True, metavar="STUDY", parser_class=OneLineParser)
+    s = sub.add_parser(
+        "stop",
+        help="--stop self: sources missed at stop and overrun, against the confidence",
+        description=textwrap.fill(
+            stop.__doc__.split("\n\n")[1].replace("\n", " ").replace("``", "`"), 78
+        ),
+    )
+    s.add_argument("--policy", default="dias_plus", help="the robots' policy (default dias_plus)")
+    s.add_argument(
+        "--sets",
+        default=ALL_SETS,
+        metavar="S,T,...",
+        help=f"named sets: {SET_HELP} (default {ALL_SETS})",
+    )
+    s.add_argument("--trials", metavar="N|A-B", help="trials of each set (default: 30)")
+    s.add_argument(
+        "--betas",
+        default="0,1,2,3",
+        metavar="B,...",
+        help="the stop_beta values to compare (default 0,1,2,3)",
+    )
+    s.add_argument(
+        "--max-iters",
+        type=int,
+        default=400,
+        metavar="N",
+        help="iteration cap per trial (default 400)",
+    )
+    s.add_argument("--seed", type=int, default=0, metavar="S", help="noise seed (default 0)")
+    s.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="another setting for every trial, e.g. -p stop_cover=1.5",
+    )
+    add_run_options(s, "runs/stop", "trials.jsonl, stop.md and stop.png", "stop.png")
+    return p
+
+
+def stop_study(args: argparse.Namespace, command: str) -> int:
+    by_beta = stop.study_tasks(args)
+    out = make_out_dir(args.out)
+    tasks = [t for ts in by_beta.values() for t in ts]
+    ran = run_missing(tasks, out, args.jobs, args.quiet)
+    if isinstance(ran, int):
+        return ran
+    have, failures = ran
+    rows = stop.summarise(by_beta, have, args.max_iters)
+    (out / "stop.md").write_text(stop.table_md(rows, command, args.max_iters), encoding="utf-8")
+    written = [out / "stop.md"]
+    if not args.no_figure and rows:
+        stop.figure(rows, out / "stop.png")
+        written.append(out / "stop.png")
+    for r in rows:
+        print(
+            f"stop_beta={r.beta:g} {r.group}: {r.missed}/{r.trials} stopped with a source "
+            f"missed, {r.capped} reached the cap, mean overrun {r.overrun:.1f}"
+        )
+    print(f"wrote {', '.join(map(str, written))}")
+    return report_failures(failures)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``dias-study``; returns the exit status instead of exiting."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = shlex.join([PROG, *words])
+    return run_tool(
+        PROG, build_parser(), words, lambda a: stop_study(a, command), bad_input=(ScenarioError,)
+    )
