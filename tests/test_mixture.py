@@ -8,6 +8,7 @@ import pytest
 from agent.estimate.grid import Grid
 from agent.estimate.mixture import fit_sources
 from agent.estimate.peaks import candidate_peaks
+from dias.sim import simulate
 from fieldsim import paper_trial
 from fieldsim.models.gaussian import GaussianField, Source
 
@@ -69,3 +70,16 @@ def test_nothing_is_estimated_where_the_field_is_below_the_level() -> None:
     weak = GaussianField([Source((5.0, 5.0), 0.85, 0.1)])  # peak 0.019 < 0.03
     assert len(_fit(weak(GRID.points))) == 0
     assert len(_fit(np.zeros(GRID.n))) == 0
+
+
+def test_dias_plus_finds_a_ridge_that_dias_seeks_in_vain() -> None:
+    """hard4 trial 22: three sources in a row make one ridge.  DIAS seeks its top, which is
+    more than the found radius from each source, stalls, and seeks the next bump of the
+    same ridge; DIAS+ seeks the estimated sources and declares all three."""
+    sc = paper_trial("hard4", 22)
+    ridge = {0, 1, 2}  # the three sources 1.6-1.9 m apart
+    plus = simulate(sc, policy="dias_plus", max_iters=150)
+    assert plus["all_found"]
+    dias = simulate(sc, policy="dias", max_iters=150)
+    missed = {i for i, s in enumerate(dias["sources"]) if s["found_at"] is None}
+    assert missed and missed <= ridge

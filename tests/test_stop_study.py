@@ -66,7 +66,7 @@ def test_a_short_study_writes_its_table_and_figure_then_resumes(capsys) -> None:
     assert "| 2 | paper | 1 |" in Path("runs/stop/stop.md").read_text()
     assert Path("runs/stop/stop.png").read_bytes().startswith(PNG)
     assert main([*argv, "--quiet"]) == 0  # all recorded: nothing runs again
-    assert "1 of 1 trials already in" in capsys.readouterr().err
+    assert "dias-study: note: 1 of 1 trials already in" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

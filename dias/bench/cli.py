@@ -155,18 +155,19 @@ def add_run_options(group, out: str, outputs: str, figure: str) -> None:
 
 
 def run_missing(
-    tasks: list[Task], out: Path, jobs: int, quiet: bool
+    tasks: list[Task], out: Path, jobs: int, quiet: bool, prog: str = PROG
 ) -> tuple[dict[str, dict], list[tuple[Task, BaseException]]] | int:
     """Run the ``tasks`` not yet recorded in ``out/trials.jsonl``; every record there by
-    key, and the failures; or 130 when interrupted (what finished is kept)."""
+    key, and the failures; or 130 when interrupted (what finished is kept).  Notes go to
+    stderr under ``prog``'s name."""
     path = out / TRIALS_FILE
     have, bad = read_records(path)
     if bad:
-        print(f"{PROG}: note: ignored {bad} unreadable line(s) in {path}", file=sys.stderr)
+        print(f"{prog}: note: ignored {bad} unreadable line(s) in {path}", file=sys.stderr)
     todo = [t for t in tasks if t.key not in have]
     if len(todo) < len(tasks):
         print(
-            f"{PROG}: note: {len(tasks) - len(todo)} of {len(tasks)} trials already in {path}; "
+            f"{prog}: note: {len(tasks) - len(todo)} of {len(tasks)} trials already in {path}; "
             f"running {len(todo)}",
             file=sys.stderr,
         )
@@ -177,7 +178,7 @@ def run_missing(
                 _, failures = run_tasks(todo, jobs, sink, quiet)
             except Interrupted:
                 print(
-                    f"{PROG}: interrupted; finished trials are kept in {path} "
+                    f"{prog}: interrupted; finished trials are kept in {path} "
                     "(rerun the same command to resume)",
                     file=sys.stderr,
                 )
@@ -186,13 +187,13 @@ def run_missing(
     return have, failures
 
 
-def report_failures(failures: list[tuple[Task, BaseException]]) -> int:
+def report_failures(failures: list[tuple[Task, BaseException]], prog: str = PROG) -> int:
     """One line for the trials that failed to run; the exit status (1, or 0 if none)."""
     if not failures:
         return 0
     task, err = failures[0]
     print(
-        f"{PROG}: error: {len(failures)} trial(s) failed to run (first: {task.algorithm} on "
+        f"{prog}: error: {len(failures)} trial(s) failed to run (first: {task.algorithm} on "
         f"{task.scenario.name}: {' '.join(str(err).split()) or type(err).__name__}); "
         "rerun to retry them",
         file=sys.stderr,

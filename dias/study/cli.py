@@ -86,7 +86,7 @@ def stop_study(args: argparse.Namespace, command: str) -> int:
     by_beta = stop.study_tasks(args)
     out = make_out_dir(args.out)
     tasks = [t for ts in by_beta.values() for t in ts]
-    ran = run_missing(tasks, out, args.jobs, args.quiet)
+    ran = run_missing(tasks, out, args.jobs, args.quiet, PROG)
     if isinstance(ran, int):
         return ran
     have, failures = ran
@@ -102,7 +102,7 @@ def stop_study(args: argparse.Namespace, command: str) -> int:
             f"missed, {r.capped} reached the cap, mean overrun {r.overrun:.1f}"
         )
     print(f"wrote {', '.join(map(str, written))}")
-    return report_failures(failures)
+    return report_failures(failures, PROG)
 
 
 def main(argv: list[str] | None = None) -> int:
