@@ -83,3 +83,15 @@ def test_dias_plus_finds_a_ridge_that_dias_seeks_in_vain() -> None:
     dias = simulate(sc, policy="dias", max_iters=150)
     missed = {i for i, s in enumerate(dias["sources"]) if s["found_at"] is None}
     assert missed and missed <= ridge
+
+
+def test_a_source_the_data_cannot_pin_down_is_dropped_not_sent_off_the_map() -> None:
+    """Only a patch of the map holds data; a start far outside it has nothing to fit, and
+    least squares would fling it off the map with an absurd weight (a value that then
+    hangs on rounding).  It is dropped; the real source in the patch is kept."""
+    patch = GRID.points[np.all((GRID.points >= 2.0) & (GRID.points <= 4.5), axis=1)]
+    values = GaussianField([Source((3.0, 3.0), 0.85, 1.0)])(patch)
+    fit = fit_sources(patch, values, np.empty((0, 2)), 0.85, 0.03, BOUNDS,
+                      start=np.array([[3.2, 3.1], [9.9, 0.1], [0.1, 9.9]]))  # fmt: skip
+    assert len(fit.positions) == 1 and np.hypot(*(fit.positions[0] - [3.0, 3.0])) < 0.05
+    assert np.all(fit.peaks(0.85) <= 4.0 * values.max())

@@ -20,6 +20,9 @@ from scipy.optimize import least_squares
 
 from agent.estimate.known_sources import fit_weights, gaussian_densities
 
+PEAK_CAP = 4.0
+"""A new source may peak at most this many times the largest value it explains."""
+
 
 @dataclass(frozen=True)
 class Sources:
@@ -82,9 +85,14 @@ def _refine(
     # Levenberg-Marquardt, loose tolerances (1e-3 of 10 m is 1 cm), then clipped to the
     # bounds: several times faster than a bounded solver, as accurate on the test maps
     fit = least_squares(residuals, x0, jac=jacobian, method="lm", max_nfev=10, ftol=1e-3, xtol=1e-3)
-    x = np.clip(fit.x, lower, upper)
-    kw, p, nw = unpack(x)
-    return kw, p.copy(), nw
+    kw, p, nw = unpack(np.clip(fit.x, lower, upper))
+    # A new source that left the map, or whose peak is far above anything in the data, has
+    # run away to fit nothing; its value would hang on rounding (the fit is singular
+    # there), which made runs differ between processes.  Drop it.
+    _, raw, _ = unpack(fit.x)
+    sane = np.all((raw >= lo) & (raw <= hi), axis=1) & np.isfinite(nw)
+    sane &= nw / (2.0 * np.pi * variance) <= PEAK_CAP * max(float(np.max(values)), 0.0)
+    return kw, p[sane].copy(), nw[sane]
 
 
 def fit_sources(
@@ -102,8 +110,9 @@ def fit_sources(
 
     New sources start from ``start`` (last iteration's positions, so the fit follows the
     estimate instead of starting over); one more is added at the largest residual while it
-    exceeds ``level``, up to ``max_new``.  New sources whose peak falls below ``level``,
-    or that sit within 0.3 sigma of a declared or a stronger new one, are dropped."""
+    exceeds ``level``, up to ``max_new``.  New sources that run off the map, whose peak
+    falls below ``level``, or that sit within 0.3 sigma of a declared or a stronger new
+    one, are dropped."""
     known = np.asarray(known, dtype=float).reshape(-1, 2)
     values = np.asarray(values, dtype=float)
     bounds = np.asarray(bounds, dtype=float)
@@ -114,7 +123,9 @@ def fit_sources(
     if len(pos):
         known_w, pos, w = _refine(points, values, known, known_w, pos, w, variance, lo, hi)
     norm = 2.0 * np.pi * variance
-    while len(pos) < max_new:
+    for _ in range(max_new):  # bounded: a source added and then dropped as a runaway
+        if len(pos) >= max_new:
+            break
         rest = values - gaussian_densities(points, known, variance) @ known_w
         if len(pos):
             rest -= gaussian_densities(points, pos, variance) @ w
