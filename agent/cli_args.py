@@ -14,7 +14,7 @@ import textwrap
 from agent.params import split_assignment, tunables
 from agent.policies import BUILTIN, POLICIES, make_policy
 from agent.presets import PRESETS, preset_assignments
-from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, Settings
+from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, STOPS, Settings
 from fieldsim.cli_args import UsageError
 from fieldsim.paper import paper_trial
 from fieldsim.scenario import Scenario
@@ -38,7 +38,7 @@ def setting_names() -> str:
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """--policy, --max-iters, -p/--param and --found-rule."""
+    """--policy, --max-iters, -p/--param, --preset, --found-rule and --stop."""
     run = p.add_argument_group("algorithm")
     run.add_argument(
         "--policy",
@@ -76,6 +76,13 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="when a robot may declare a source: 'authors' (only while seeking it, "
         "the default) or 'paper' (any sample near it); same as -p found_rule=...",
     )
+    run.add_argument(
+        "--stop",
+        choices=STOPS,
+        help="when the run ends: 'supervisor' (the field says every source is found; the "
+        "default, as in the paper's experiments) or 'self' (the robots agree that nothing "
+        "is left; docs/algorithm.md); same as -p stop=...",
+    )
 
 
 def split_params(items: list[str]) -> tuple[Assignments, Assignments]:
@@ -94,14 +101,16 @@ def split_params(items: list[str]) -> tuple[Assignments, Assignments]:
 def make_settings(
     args: argparse.Namespace, scenario: Scenario | None
 ) -> tuple[Settings, Assignments]:
-    """The robot settings and the policy's parameter overrides from -p and --found-rule
-    (the shortcut wins over a -p found_rule), both checked now: the policy is built once
+    """The robot settings and the policy's parameter overrides from -p, --found-rule and
+    --stop (a shortcut wins over the same -p), both checked now: the policy is built once
     (with ``scenario``, which is None where the robots must not see the truth)."""
     if args.max_iters < 1:
         raise UsageError(f"--max-iters must be >= 1, got {args.max_iters}")
     robot, policy = split_params(preset_assignments(args.preset) + list(args.param))
     if args.found_rule is not None:
         robot.append(("found_rule", args.found_rule))
+    if args.stop is not None:
+        robot.append(("stop", args.stop))
     try:
         settings = Settings().with_overrides(robot)
         make_policy(args.policy, scenario, policy)

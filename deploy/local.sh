@@ -16,7 +16,7 @@ DIR/logs/.
 
 scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sources M
                          --robots N  --seed S
-algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --preset NAME
+algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE  --preset NAME
 robustness:              --loss P  --loss-seed S   (seeded loss of gossip messages)
 output:                  --out DIR   (default runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
@@ -36,7 +36,7 @@ while [ $# -gt 0 ]; do
     -h|--help) usage; exit 0 ;;
     --set|--trial|--scenario|--random-sources|--robots|--seed)
       [ $# -ge 2 ] || die "$1 needs a value"; SCEN+=("$1" "$2"); shift 2 ;;
-    --policy|--max-iters|--found-rule|--preset)
+    --policy|--max-iters|--found-rule|--stop|--preset)
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2"); shift 2 ;;
     -p|--param)
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2")

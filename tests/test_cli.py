@@ -38,6 +38,16 @@ def test_short_run_writes_result_and_figure(tmp_path: Path, capsys) -> None:
     assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_stop_self_is_a_flag_and_the_robots_stop_by_themselves(tmp_path: Path) -> None:
+    """--stop self, as -p stop=self: result.json says who stopped the run, and when."""
+    out = tmp_path / "run"
+    args = ["--max-iters", "300", "--quiet", "--no-figure", "--policy", "dias_plus"]
+    assert sim_main([*args, "--stop", "self", "--out", str(out)]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["settings"]["stop"] == "self" and result["stop"]["rule"] == "self"
+    assert result["iterations"] < result["stop"]["at"] < 300  # past the last find, by itself
+
+
 def test_help_in_a_real_process() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "dias.cli", "--help"], capture_output=True, text=True, timeout=60
@@ -76,6 +86,8 @@ BAD = {
     "param out of range": (lambda d: ["-p", "beta=-1"], "beta"),
     "param without value": (lambda d: ["-p", "beta"], "name=value"),
     "out is a file": (lambda d: ["--out", str(_write(d, "x"))], "--out"),
+    "unknown stop rule": (lambda d: ["--stop", "never"], "--stop"),
+    "stop_endgame above 1": (lambda d: ["-p", "stop_endgame=1.5"], "stop_endgame"),
 }
 
 

@@ -91,7 +91,7 @@ def test_processes_match_in_process_swarm_exactly(local_run) -> None:
         # GMES: every sample to every peer, seeded random draws, held targets
         ("paper3", 0, "gmes", 25, []),
         # DIAS+ on a hard map, stopping by itself: no supervisor decides when it ends
-        ("hard4", 1, "dias_plus", 300, ["-p", "stop=self"]),
+        ("hard4", 1, "dias_plus", 300, ["--stop", "self"]),
     ],
     ids=["gmes", "dias_plus-stop-self"],
 )
@@ -109,7 +109,7 @@ def test_other_policies_match_in_process_swarm_exactly(
     )
     assert proc.returncode == 0, proc.stderr
     zenoh = json.loads((out / "result.json").read_text())
-    settings = Settings().with_overrides([tuple(params[1].split("="))] if params else [])
+    settings = Settings(stop=params[1]) if params else Settings()
     sim = simulate(
         paper_trial(set_name, trial), policy=policy, max_iters=max_iters, settings=settings
     )

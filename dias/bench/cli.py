@@ -15,7 +15,7 @@ from pathlib import Path
 
 from agent.cli_args import SETTING_NAMES
 from agent.presets import PRESETS
-from agent.settings import DEFAULT_MAX_ITERS
+from agent.settings import DEFAULT_MAX_ITERS, STOPS
 from dias.bench.runner import Interrupted, run_tasks
 from dias.bench.store import TRIALS_FILE, open_records, read_records
 from dias.bench.table import iterations_csv, table_md
@@ -118,6 +118,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(PRESETS),
         help="a named bundle of -p settings, before your own: 'authors' runs DIAS as its "
         "authors did (docs/algorithm.md)",
+    )
+    what.add_argument(
+        "--stop",
+        choices=STOPS,
+        help="when a trial ends: 'supervisor' (every source found; the default) or 'self' "
+        "(the robots agree that nothing is left); same as -p stop=...",
     )
     what.add_argument(
         "--quick",

@@ -237,8 +237,9 @@ def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ..
         algorithms = list(POLICIES)
     sets = load_sets(args)
     example = next(iter(sets.values()))[0][1]
+    stop = [f"stop={args.stop}"] if args.stop else []
     overrides = split_overrides(
-        preset_assignments(args.preset) + list(args.param), algorithms, example
+        preset_assignments(args.preset) + list(args.param) + stop, algorithms, example
     )
     tasks = [
         Task(
