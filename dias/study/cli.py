@@ -23,8 +23,8 @@ ALL_SETS = "paper3,paper5,paper7,hard4,hard6,hard8"
 EPILOG = """\
 examples:
   dias-study stop --out runs/stop
-      DIAS+ with -p stop=self for stop_beta 0, 1, 2 and 3 on every paper and
-      hard trial (720 trials, about an hour on 2 cores)
+      DIAS+ with -p stop=self for stop_beta 0, 1 and 2 on every paper and
+      hard trial (540 trials, about 40 minutes on 2 cores)
   dias-study stop --trials 5 --betas 1,2 --out runs/stop-small
       the first 5 trials of each set, two confidences
 
@@ -58,9 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trials", metavar="N|A-B", help="trials of each set (default: 30)")
     s.add_argument(
         "--betas",
-        default="0,1,2,3",
+        default="0,1,2",
         metavar="B,...",
-        help="the stop_beta values to compare (default 0,1,2,3)",
+        help="the stop_beta values to compare (default 0,1,2)",
     )
     s.add_argument(
         "--max-iters",

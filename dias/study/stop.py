@@ -125,23 +125,38 @@ def table_md(rows: list[Row], command: str, max_iters: int) -> str:
 
 
 def figure(rows: list[Row], path: Path) -> None:
-    """Miss rate against mean overrun, a line per group of sets, a point per stop_beta."""
+    """Left: sources missed at stop against mean overrun, a point per stop_beta (the
+    trade-off curve); right: the overrun and the stop iteration against stop_beta."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+    fig, (curve, cost) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
     for group in dict.fromkeys(r.group for r in rows):
         mine = sorted((r for r in rows if r.group == group), key=lambda r: r.beta)
-        xs, ys = [r.overrun for r in mine], [100 * r.miss_rate for r in mine]
-        ax.plot(xs, ys, marker="o", label=f"{group} sets ({mine[0].trials} trials)")
-        for r, x, y in zip(mine, xs, ys, strict=True):
-            ax.annotate(f"β={r.beta:g}", (x, y), textcoords="offset points", xytext=(4, 4))
-    ax.axhline(3.0, color="grey", lw=0.8, ls="--", label="3% of trials")
-    ax.set_xlabel("mean overrun past the last find [iterations]")
-    ax.set_ylabel("trials stopped with a source missed [%]")
-    ax.set_title("--stop self: confidence (stop_beta) against overrun")
-    ax.legend()
+        betas = [r.beta for r in mine]
+        overrun, missed = [r.overrun for r in mine], [100 * r.miss_rate for r in mine]
+        (line,) = curve.plot(
+            overrun, missed, marker="o", label=f"{group} ({mine[0].trials} trials)"
+        )
+        if group == rows[-1].group:  # label the points once, on the last group's line
+            for r, x, y in zip(mine, overrun, missed, strict=True):
+                curve.annotate(f"β={r.beta:g}", (x, y), textcoords="offset points", xytext=(0, 8),
+                               ha="center")  # fmt: skip
+        cost.plot(betas, overrun, marker="o", color=line.get_color(), label=f"{group}: overrun")
+        cost.plot(betas, [r.stop_at for r in mine], marker="s", ls="--", color=line.get_color(),
+                  label=f"{group}: stop iteration")  # fmt: skip
+    curve.axhline(3.0, color="grey", lw=0.8, ls="--", label="3% of trials")
+    curve.set_ylim(-0.5, max(5.0, max(100 * r.miss_rate for r in rows) + 1.0))
+    curve.set_xlabel("mean overrun past the last find [iterations]")
+    curve.set_ylabel("trials stopped with a source missed [%]")
+    curve.set_title("sources missed against overrun, one point per stop_beta")
+    curve.legend(loc="upper right")
+    cost.set_xlabel("stop_beta (the confidence: UCB = residual + stop_beta sigma)")
+    cost.set_ylabel("iterations (mean)")
+    cost.set_title("what the confidence costs")
+    cost.legend(fontsize="small")
+    fig.suptitle("--stop self: the swarm decides it is done")
     fig.savefig(path, dpi=120)
     plt.close(fig)
