@@ -7,12 +7,14 @@ from typing import Any
 DISPLAY = {
     "dias": "DIAS",
     "dias_gmes": "DIAS_GMES",
+    "dias_plus": "DIAS+",
     "doss": "DoSS",
     "gmes": "GMES",
     "greedybo": "GreedyBO",
     "oracle": "Oracle",
 }
-"""Our policy names -> the paper's (and authors_results') names."""
+"""Our policy names -> the paper's (and authors_results') names; DIAS+ is ours, with no
+authors' figures."""
 
 AUTHORS_SET = {"paper3": "3 sources", "paper5": "5 sources", "paper7": "7 sources"}
 """Our paper sets -> authors_results' set names."""
