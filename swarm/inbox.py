@@ -38,15 +38,24 @@ class Inbox:
 
     ``owner`` (our robot id) filters out our own messages and ones addressed to others, which
     a pub/sub network may still hand us. ``window``: a message whose t is older than the latest
-    collected t minus ``window`` is stale; stored buckets that old are purged, bounding memory.
+    collected t minus ``window`` is stale; stored buckets that old are purged. ``ahead``: once
+    a robot has collected, a message more than ``ahead`` iterations past the latest collected
+    t is out of window and dropped: peers move in lockstep, a gather at a time, so only a
+    flood sends that far ahead.  Together they bound what an inbox holds after its first
+    collect (before it, a robot has not started and accepts any iteration).
     """
 
     def __init__(
-        self, owner: int | None = None, stats: TransportStats | None = None, window: int = 2
+        self,
+        owner: int | None = None,
+        stats: TransportStats | None = None,
+        window: int = 2,
+        ahead: int = 2,
     ) -> None:
         self.owner = owner
         self.stats = stats if stats is not None else TransportStats()
         self.window = window
+        self.ahead = ahead
         self._buckets: dict[Key, dict[int, Message | _Lost]] = {}
         self._collected: dict[Key, frozenset[int]] = {}  # key -> peers that gather waited on
         self._waiters: dict[Key, set[asyncio.Event]] = {}
@@ -57,8 +66,15 @@ class Inbox:
     def _is_stale(self, t: int) -> bool:
         return self._latest_t is not None and t < self._latest_t - self.window
 
+    def _is_ahead(self, t: int) -> bool:
+        return self._latest_t is not None and t > self._latest_t + self.ahead
+
     def _slot(self, key: Key, sender: int) -> dict[int, Message | _Lost] | None:
-        """Bucket to store into, or None (counted) if the entry is a duplicate or too late."""
+        """Bucket to store into, or None (counted) if the entry is a duplicate, too late or
+        too far ahead."""
+        if self._is_ahead(key[1]):
+            self.stats.out_of_window += 1
+            return None
         bucket = self._buckets.get(key)
         if bucket is not None and sender in bucket:
             self.stats.duplicates += 1

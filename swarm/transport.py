@@ -28,6 +28,7 @@ class TransportStats:
     invalid: int = 0  # failed decode/validation (or rejected payload, e.g. wrong length)
     duplicates: int = 0  # a second message for the same (kind, t, r, sender)
     stale: int = 0  # too old, or arrived after its (kind, t, r) was collected without it
+    out_of_window: int = 0  # too far ahead of the latest collected iteration
     timeouts: int = 0  # collects/requests that hit their deadline
 
     def as_dict(self) -> dict[str, int]:
