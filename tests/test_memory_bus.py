@@ -226,3 +226,26 @@ def test_inbox_tombstone_and_alive_directly() -> None:
         assert inbox.stats.delivered == 0 and inbox.stats.timeouts == 0
 
     asyncio.run(main())
+
+
+def test_an_inbox_holds_only_a_window_of_iterations_under_a_flood() -> None:
+    """Once a robot has started, a flood of well-formed messages for far-future iterations
+    is dropped and counted, not stored: the inbox holds the window around its iteration."""
+
+    async def main() -> None:
+        inbox = Inbox(owner=0)  # window 2 behind, ahead 2
+        await inbox.gather("state", 0, 0, [], 1.0)  # the robot has started: t = 0
+        for t in range(1000):
+            inbox.put(state(1, t=t))
+        assert inbox.pending() == 3  # t = 0, 1, 2
+        assert inbox.stats.out_of_window == 997 and inbox.stats.delivered == 3
+        got = await inbox.gather("state", 1, 0, [1], 1.0)
+        assert list(got) == [1]
+        await inbox.gather("state", 10, 0, [], 1.0)  # the robot has moved on to t = 10
+        for t in range(1000):
+            inbox.put(state(1, t=t))
+        # older than 8: stale; past 12: out of window; 8..12 kept
+        assert sorted({t for _, t, _ in inbox._buckets}) == [8, 9, 10, 11, 12]
+        assert inbox.stats.out_of_window == 997 + 987
+
+    asyncio.run(main())
