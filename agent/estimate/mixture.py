@@ -81,7 +81,8 @@ def _refine(
     upper = np.concatenate([np.full(k, np.inf), np.tile(hi, m), np.full(m, np.inf)])
     x0 = np.clip(x0, lower, upper)
     if len(points) < len(x0):  # too few points to fit this many numbers: keep the start
-        return unpack(x0)[0], unpack(x0)[1].copy(), unpack(x0)[2]
+        kw, p, nw = unpack(x0)
+        return kw, p.copy(), nw
     # Levenberg-Marquardt, loose tolerances (1e-3 of 10 m is 1 cm), then clipped to the
     # bounds: several times faster than a bounded solver, as accurate on the test maps
     fit = least_squares(residuals, x0, jac=jacobian, method="lm", max_nfev=10, ftol=1e-3, xtol=1e-3)
@@ -104,20 +105,22 @@ def fit_sources(
     bounds: np.ndarray,
     start: np.ndarray | None = None,
     max_new: int = 8,
+    fit_radius: float = 0.6,
 ) -> Sources:
     """Explain ``values`` (the GP mean at ``points``) by the ``known`` sources (k x 2) and
     new ones inside ``bounds`` ((x_lo, x_hi), (y_lo, y_hi)), each w N(q; p, variance I).
 
     New sources start from ``start`` (last iteration's positions, so the fit follows the
     estimate instead of starting over); one more is added at the largest residual while it
-    exceeds ``level``, up to ``max_new``.  New sources that run off the map, whose peak
-    falls below ``level``, or that sit within 0.3 sigma of a declared or a stronger new
-    one, are dropped."""
+    exceeds ``level``, up to ``max_new``; the declared sources' weights start from their fit
+    within ``fit_radius`` (:func:`~agent.estimate.known_sources.fit_weights`).  New
+    sources that run off the map, whose peak falls below ``level``, or that sit within 0.3
+    sigma of a declared or a stronger new one, are dropped."""
     known = np.asarray(known, dtype=float).reshape(-1, 2)
     values = np.asarray(values, dtype=float)
     bounds = np.asarray(bounds, dtype=float)
     lo, hi = bounds[:, 0], bounds[:, 1]
-    known_w = fit_weights(points, values, known, variance)
+    known_w = fit_weights(points, values, known, variance, fit_radius)
     pos = np.empty((0, 2)) if start is None else np.asarray(start, dtype=float).reshape(-1, 2)
     w = np.full(len(pos), level * 2.0 * np.pi * variance)
     if len(pos):

@@ -25,6 +25,7 @@ The spreads default to the authors' because their figures were made with them
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
@@ -164,18 +165,35 @@ class DiasPolicy:
             found = authors_peaks(view.grid, view.mean, view.cell, view.model.predict)
         else:
             found = candidate_peaks(view.grid, view.mean, view.cell)
-        peaks = [p for p in found if self._admissible(view, p)]
+        return self.most_confident(view, t, found)
+
+    def most_confident(
+        self,
+        view: RobotView,
+        t: int,
+        candidates: np.ndarray,
+        explained: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> np.ndarray | None:
+        """Of the admissible ``candidates``, the one with the highest LCB of the mean (less
+        what ``explained`` accounts for), if that exceeds tau(t); else None."""
+        peaks = [p for p in candidates if self._admissible(view, p)]
         if not peaks:
             return None
         pts = np.array(peaks)
-        bound = lcb(*view.model.predict(pts, return_std=True), self.beta, self.lcb_spread)
+        mu, sd = view.model.predict(pts, return_std=True)
+        if explained is not None:
+            mu = mu - explained(pts)
+        bound = lcb(mu, sd, self.beta, self.lcb_spread)
         best = int(np.argmax(bound))
         return pts[best] if bound[best] > self.tau(t) else None
 
+    def ignore_radius(self) -> float:
+        """Candidates this close to a declared source are not potential sources."""
+        return self.found_ignore_radius
+
     def _admissible(self, view: RobotView, p: np.ndarray) -> bool:
-        near_found = any(
-            np.hypot(*(p - np.asarray(q))) < self.found_ignore_radius for q in view.known.values()
-        )
+        r = self.ignore_radius()
+        near_found = any(np.hypot(*(p - np.asarray(q))) < r for q in view.known.values())
         near_stuck = any(np.hypot(*(p - q)) < self.stuck_radius for q in self.stuck)
         return not (near_found or near_stuck)
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from agent.estimate.acquisition import lcb, spread
+from agent.estimate.acquisition import spread
 from agent.estimate.known_sources import explained, fit_weights, known_positions
 from agent.estimate.mixture import fit_sources
 from agent.estimate.peaks import candidate_peaks
@@ -112,6 +112,7 @@ class DiasPlusPolicy(DiasPolicy):
             self.source_level,
             np.asarray(grid.bounds, dtype=float),
             start=self._sources,
+            fit_radius=self.fit_radius,
         )
         self._sources = fit.positions
         return fit.positions
@@ -128,24 +129,13 @@ class DiasPlusPolicy(DiasPolicy):
         found = np.vstack(
             [candidate_peaks(grid, residual, view.cell), estimated[view.cell[nearest]]]
         )
-        peaks = [p for p in found if self._free(view, p)]
-        if not peaks:
-            return None
-        pts = np.array(peaks)
-        mu, sd = view.model.predict(pts, return_std=True)
-        mu = mu - explained(pts, known, weights, self.known_variance)
-        bound = lcb(mu, sd, self.beta, self.lcb_spread)
-        best = int(np.argmax(bound))
-        return pts[best] if bound[best] > self.tau(t) else None
+        return self.most_confident(
+            view, t, found, lambda pts: explained(pts, known, weights, self.known_variance)
+        )
 
-    def _free(self, view: RobotView, p: np.ndarray) -> bool:
-        """Not a declared source itself, and not where seeking stalled."""
-        near_found = any(
-            np.hypot(*(p - np.asarray(q))) < self.resolve_radius for q in view.known.values()
-        )
-        return not near_found and not any(
-            np.hypot(*(p - q)) < self.stuck_radius for q in self.stuck
-        )
+    def ignore_radius(self) -> float:
+        """Only the declared source itself: ``resolve_radius``."""
+        return self.resolve_radius
 
     def eid(self, view: RobotView) -> np.ndarray:
         """The EID of Eq. 9 with the residual in place of the mean, unclipped."""
