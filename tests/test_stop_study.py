@@ -51,7 +51,11 @@ def test_the_table_counts_misses_caps_and_overruns_from_the_records() -> None:
     assert rows["all"].overrun == 35
     # beta 2 has no records yet: nothing to summarise for it
     assert all(r.beta == 1.0 for r in stop.summarise(by_beta, records, 400))
-    assert math.isnan(stop.Row(2.0, "x", 0, 0, 0, float("nan"), float("nan")).stop_at)
+    # every trial at the cap: nothing stopped, so no stop iteration and no overrun to average
+    capped = {t.key: {"stop": {"at": 400, "missed": 1, "overrun": 0}} for t in by_beta[1.0]}
+    (everyone,) = [r for r in stop.summarise(by_beta, capped, 400) if r.group == "all"]
+    assert everyone.capped == 4 and everyone.missed == 0
+    assert math.isnan(everyone.stop_at) and math.isnan(everyone.overrun)
 
 
 def test_a_short_study_writes_its_table_and_figure_then_resumes(capsys) -> None:
