@@ -167,9 +167,13 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
                 iterations = await brain.run(args.max_iters)
             await transport.publish(finish_event(args.id, iterations, transport.stats))
             wall = time.perf_counter() - started
+            st = transport.stats
             log(
                 f"finished after {iterations} iterations in {wall:.1f} s "
-                f"({iterations / wall:.1f} it/s); sources known: {sorted(brain.known)}"
+                f"({iterations / wall:.1f} it/s); dropped {st.invalid} invalid, {st.forged} "
+                f"forged, {st.duplicates} duplicate, {st.out_of_window} out-of-window, "
+                f"{st.oversized} oversized and {st.overflow} overflow messages; "
+                f"sources known: {sorted(brain.known)}"
             )
         return 0
     except FieldUnavailable as e:

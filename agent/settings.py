@@ -23,6 +23,9 @@ from agent.params import non_negative, one_of, parse_value, positive, whole
 from swarm.consensus import WEIGHTINGS
 
 DEFAULT_MAX_ITERS = 1000
+MAX_CONSENSUS_ROUNDS = 256
+"""Gossip rounds per phase; a phase uses rounds r = 1..t_c, and the wire allows r <= 1023
+(swarm.messages.MAX_ROUND) for the phases of one iteration together."""
 """The authors' iteration cap."""
 
 FOUND_RULES = ("authors", "paper")
@@ -60,6 +63,11 @@ class Settings:
         one_of("settings", "consensus_weights", self.consensus_weights, WEIGHTINGS)
         one_of("settings", "neighbours", self.neighbours, NEIGHBOURS)
         whole("settings", 0, consensus_rounds=self.consensus_rounds)
+        if self.consensus_rounds > MAX_CONSENSUS_ROUNDS:
+            raise ValueError(
+                f"settings: consensus_rounds must be <= {MAX_CONSENSUS_ROUNDS}, "
+                f"got {self.consensus_rounds}"
+            )
         whole("settings", 3, grid_size=self.grid_size)
         positive("settings", timeout=self.timeout)
         one_of("settings", "stop", self.stop, STOPS)

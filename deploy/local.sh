@@ -2,7 +2,9 @@
 # Run a whole DIAS swarm on this machine over Zenoh on loopback: one field, one
 # recorder and one process per robot. Waits for the run to end, scores it from
 # the recording alone (dias-report), prints the result, and stops every process
-# it started, on success, failure or Ctrl-C.
+# it started, on success, failure or Ctrl-C.  Every run gets a fresh CA and one
+# certificate per process (dias-certs), so the sessions use mutual TLS and the
+# access rules of docs/security.md; --insecure runs on plain TCP instead.
 set -uo pipefail
 
 usage() {
@@ -18,6 +20,12 @@ scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sourc
                          --robots N  --seed S
 algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE  --preset NAME
 robustness:              --loss P  --loss-seed S   (seeded loss of gossip messages)
+security:                default: mutual TLS with a fresh CA in DIR/certs (dias-certs) and
+                         the access rules of docs/security.md
+                         --certs CERTS  use these certificates instead of fresh ones
+                         --insecure     plain TCP, no certificates: anyone on the machine
+                                        can read and forge the run's messages
+                         --port P       the field's port, where everyone joins (default: free)
 output:                  --out DIR   (default runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
                          --start-timeout SECONDS (default 30)  --quiet
@@ -30,7 +38,7 @@ USAGE
 die() { echo "local.sh: error: $*" >&2; exit 2; }
 
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=()
-OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30
+OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT=""
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
@@ -48,6 +56,9 @@ while [ $# -gt 0 ]; do
     --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
     --start-timeout) [ $# -ge 2 ] || die "--start-timeout needs a value"; TIMEOUT="$2"; shift 2 ;;
     --quiet) QUIET=1; shift ;;
+    --insecure) SECURE=0; shift ;;
+    --certs) [ $# -ge 2 ] || die "--certs needs a value"; GIVEN_CERTS="$2"; shift 2 ;;
+    --port) [ $# -ge 2 ] || die "--port needs a value"; PORT="$2"; shift 2 ;;
     *) die "unknown option '$1' (see deploy/local.sh --help)" ;;
   esac
 done
@@ -58,7 +69,7 @@ fi
 BIN="${DIAS_BIN:-}"
 [ -n "$BIN" ] || die "dias-agent is not on PATH: install the project (pip install -e .), activate its venv, or set DIAS_BIN"
 PY="$BIN/python3"; [ -x "$PY" ] || PY="$BIN/python"; [ -x "$PY" ] || PY=python3
-for cmd in dias-fieldsim dias-recorder dias-agent dias-report; do
+for cmd in dias-fieldsim dias-recorder dias-agent dias-report dias-certs; do
   [ -x "$BIN/$cmd" ] || die "$BIN/$cmd not found: install the project (pip install -e .) or set DIAS_BIN"
 done
 
@@ -66,6 +77,25 @@ N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 OUT="${OUT:-runs/$RUN}"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
 rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png"
+
+# A fresh CA and one certificate per process for this run only.
+SCHEME=tcp CERTS=()
+[ $SECURE = 0 ] && [ -n "$GIVEN_CERTS" ] && die "--certs and --insecure exclude each other"
+if [ -n "$PORT" ]; then
+  case "$PORT" in *[!0-9]*|"") die "--port must be a port number, got '$PORT'" ;; esac
+  [ "$PORT" -ge 1 ] && [ "$PORT" -le 65535 ] || die "--port must be in 1..65535, got $PORT"
+fi
+if [ -n "$GIVEN_CERTS" ]; then
+  [ -f "$GIVEN_CERTS/ca.pem" ] || die "--certs $GIVEN_CERTS: no ca.pem (make one with dias-certs)"
+  SCHEME=tls CERTS=(--certs "$GIVEN_CERTS")
+elif [ $SECURE = 1 ]; then
+  rm -rf "$OUT/certs"
+  "$BIN/dias-certs" "$OUT/certs" --robots "$N" >/dev/null || exit 2
+  SCHEME=tls CERTS=(--certs "$OUT/certs")
+else
+  echo "local.sh: warning: --insecure: plain TCP without certificates; anyone who can reach" \
+    "127.0.0.1 can read and forge this run's messages" >&2
+fi
 
 # N+1 free loopback ports: the field's, then one per robot.
 read -r -a PORTS <<<"$("$PY" - "$((N + 1))" <<'PYEOF'
@@ -76,7 +106,8 @@ for s in socks:
 print(" ".join(str(s.getsockname()[1]) for s in socks))
 PYEOF
 )"
-SEED_EP="tcp/127.0.0.1:${PORTS[0]}"
+[ -n "$PORT" ] && PORTS[0]=$PORT
+SEED_EP="$SCHEME/127.0.0.1:${PORTS[0]}"
 
 PIDS=()
 cleanup() {
@@ -96,10 +127,11 @@ trap 'cleanup' EXIT
 
 say() { [ $QUIET = 1 ] || echo "local.sh: $*" >&2; }
 
-"$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" --exit-when-done "${SCEN[@]}" \
-  "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
+"$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" "${CERTS[@]}" --exit-when-done \
+  "${SCEN[@]}" "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
-"$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" --out "$OUT/run.mcap" --exit-when-done \
+"$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
+  --exit-when-done \
   >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)
@@ -113,8 +145,8 @@ say "run $RUN: field on $SEED_EP, $N robots, output in $OUT"
 
 AGENTS=()
 for ((i = 0; i < N; i++)); do
-  "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/127.0.0.1:${PORTS[$((i + 1))]}" \
-    --connect "$SEED_EP" --start-timeout "$TIMEOUT" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
+  "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "$SCHEME/127.0.0.1:${PORTS[$((i + 1))]}" \
+    --connect "$SEED_EP" "${CERTS[@]}" --start-timeout "$TIMEOUT" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
     2>"$OUT/logs/agent-$i.log" &
   AGENTS+=($!)
   PIDS+=($!)

@@ -8,31 +8,93 @@ robot gets the same answers, bit for bit, from either.
 ``status`` is the experiment supervisor's stop signal: it tells a robot
 whether the sources it knows of are all there are, so every robot stops at
 the same iteration.  A robot uses it only to stop, never to decide.
+
+The field is the physical world, so it refuses what the world would not allow
+(and counts it, in :attr:`FieldService.refused`):
+
+* a robot senses only where it is: each ``measure`` or ``detect`` must be at
+  most ``max_step`` (a fraction of the map's larger side) per iteration from
+  the robot's previous sensing position, starting from its scenario start,
+  and never earlier in time than the last one (see :class:`Whereabouts`);
+* ``status`` answers only for source ids the field itself handed out by
+  ``detect`` in this run, so it reveals nothing the swarm did not find.
 """
 
 from __future__ import annotations
 
+import math
+
 from fieldsim.scenario import Scenario
 from fieldsim.truth import GroundTruth
-from swarm.messages import FIELD, Message, run_event
+from swarm.geometry import Point
+from swarm.messages import DETECT, FIELD, MEASURE, STATUS, Message, run_event
+
+MAX_STEP = 0.15
+"""Default speed bound: a robot moves at most this fraction of the map's larger side per
+iteration.  The fastest step seen in the benchmark runs is about 0.08 (dias, dias_plus,
+greedybo, gmes, doss and the oracle on paper7, hard4 and hard8), so legitimate motion
+never comes near it; a scan of the map would need hundreds of iterations."""
+
+
+class Whereabouts:
+    """Where each robot last sensed, and when; the speed bound is checked against it.
+
+    A sensing position has a time: ``measure`` at iteration t is where the robot is at t,
+    ``detect`` at t is where it moved to, at t + 1.  Time never goes back, one time has
+    one position, and between two times the robot moves at most ``step`` per iteration.
+    """
+
+    def __init__(self, starts: tuple[Point, ...], step: float, slack: float) -> None:
+        self._last: dict[int, tuple[int, Point]] = {i: (0, p) for i, p in enumerate(starts)}
+        self.step = step
+        self.slack = slack
+
+    def allow(self, robot: int, when: int, where: Point) -> bool:
+        """Whether robot ``robot`` may sense at ``where`` at time ``when``; if so, it is
+        recorded there."""
+        last = self._last.get(robot)
+        if last is None or when < last[0]:
+            return False
+        if math.dist(where, last[1]) > self.step * (when - last[0]) + self.slack:
+            return False
+        self._last[robot] = (when, where)
+        return True
 
 
 class FieldService:
     """Request handler over a :class:`GroundTruth`."""
 
-    def __init__(self, scenario: Scenario, seed: int) -> None:
+    def __init__(self, scenario: Scenario, seed: int, max_step: float = MAX_STEP) -> None:
         self.truth = GroundTruth(scenario, seed)
+        side = max(hi - lo for lo, hi in scenario.map)
+        self.whereabouts = Whereabouts(scenario.robot_starts, max_step * side, 1e-9 * side)
+        self.issued: set[int] = set()  # source ids handed out by detect
         self.requests = 0
+        self.refused = 0
+
+    def _allowed(self, msg: Message) -> bool:
+        if msg.kind in (MEASURE, DETECT):
+            when = msg.t + (msg.kind == DETECT)
+            return self.whereabouts.allow(msg.sender, when, msg.body["position"])
+        if msg.kind == STATUS:
+            return set(msg.body["known"]) <= self.issued
+        return True
 
     def handle(self, msg: Message) -> Message | None:
-        """Reply to a validated request message, or None for a kind it does not serve."""
+        """Reply to a validated request message; None for a kind it does not serve or a
+        request the world refuses (counted in :attr:`refused`)."""
         self.requests += 1
+        if not self._allowed(msg):
+            self.refused += 1
+            return None
         body = msg.body
         if msg.kind == "measure":
             value = self.truth.measure(body["position"], msg.sender, msg.t)
             reply: dict = {"value": value}
         elif msg.kind == "detect":
             found = self.truth.detect(body["position"])
+            if found is not None:
+                self.issued.add(found[0])
             reply = (
                 {"id": None, "position": None}
                 if found is None

@@ -3,7 +3,10 @@
 The only process that knows where the sources are.  It answers the robots'
 ``measure``, ``detect`` and ``status`` queries with the same
 :class:`~fieldsim.service.FieldService` and seeded noise as the in-process
-swarm, so a robot gets the same bits from either.  It holds the liveliness
+swarm, so a robot gets the same bits from either.  A request is answered only
+if it came on the asking robot's own key (``field/<kind>/<id>``, which in a
+secure run only that robot may query) and the world allows it (the speed
+bound, ids found).  It holds the liveliness
 token ``dias/<run>/alive/field`` (robots wait for it before starting) and
 publishes the scenario as a ``run`` message whenever a robot joins, so a
 recorder started at any time before the robots has it.
@@ -27,11 +30,11 @@ from fieldsim.cli_args import (
     load_scenario,
 )
 from fieldsim.scenario import ScenarioError
-from fieldsim.service import FieldService, scenario_event
-from swarm import keys
+from fieldsim.service import MAX_STEP, FieldService, scenario_event
+from swarm import keys, pki
 from swarm.cliutil import run_tool
 from swarm.codec import decode, encode
-from swarm.messages import REQUEST_KINDS, InvalidMessage
+from swarm.messages import REQUEST_KINDS, SIZE_CAPS, InvalidMessage
 from swarm.zsession import (
     ENCODING,
     ZenohSetupError,
@@ -40,6 +43,7 @@ from swarm.zsession import (
     close_session,
     config_from_args,
     open_session,
+    warn_if_insecure,
 )
 
 PROG = "dias-fieldsim"
@@ -58,6 +62,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar="D",
         help="override the scenario's found radius d (the agents' -p found_radius)",
+    )
+    p.add_argument(
+        "--max-step",
+        type=float,
+        default=MAX_STEP,
+        metavar="F",
+        help="the robots' speed bound: a robot senses at most F times the map's larger side "
+        f"from where it last sensed, per iteration; farther requests are refused (default "
+        f"{MAX_STEP:g})",
     )
     add_zenoh_arguments(p)
     p.add_argument(
@@ -80,26 +93,42 @@ class FieldServer:
         self.bounds = scenario.map
         self.n_robots = scenario.n_robots
         self.invalid = 0
+        self.forged = 0
         self._lock = threading.Lock()
         self._declared: list = []
 
     def _handler(self, kind: str):
         def on_query(query: zenoh.Query) -> None:
-            data = query.payload.to_bytes() if query.payload is not None else b""
+            payload = query.payload
+            if payload is None or len(payload) > SIZE_CAPS[kind]:
+                self._reject(query, "invalid request: missing or too large")
+                return
             try:
-                msg = decode(data, bounds=self.bounds, n_robots=self.n_robots)
+                msg = decode(payload.to_bytes(), bounds=self.bounds, n_robots=self.n_robots)
                 if msg.kind != kind:
                     raise InvalidMessage(f"a {msg.kind!r} message sent to the {kind} queryable")
             except InvalidMessage as e:
-                with self._lock:
-                    self.invalid += 1
-                query.reply_err(f"invalid request: {e}".encode())
+                self._reject(query, f"invalid request: {e}")
+                return
+            if keys.query_sender(self.run, kind, str(query.key_expr)) != msg.sender:
+                self._reject(query, "forged request: the key names another robot", forged=True)
                 return
             with self._lock:
                 reply = self.service.handle(msg)
+            if reply is None:
+                query.reply_err(b"refused: not where that robot can be")
+                return
             query.reply(query.key_expr, encode(reply), encoding=ENCODING)
 
         return on_query
+
+    def _reject(self, query: zenoh.Query, why: str, forged: bool = False) -> None:
+        with self._lock:
+            if forged:
+                self.forged += 1
+            else:
+                self.invalid += 1
+        query.reply_err(why.encode())
 
     def start(self) -> None:
         self._declared.append(
@@ -108,7 +137,7 @@ class FieldServer:
         for kind in sorted(REQUEST_KINDS):
             self._declared.append(
                 self.session.declare_queryable(
-                    keys.field_query(self.run, kind), self._handler(kind)
+                    keys.field_query(self.run, kind, "*"), self._handler(kind)
                 )
             )
         self._declared.append(
@@ -116,7 +145,8 @@ class FieldServer:
         )
 
     def _info(self, query: zenoh.Query) -> None:
-        """Plain JSON for people and third-party tools (``zenoh get``); no ground truth."""
+        """Plain JSON for the supervisor and third-party tools (``zenoh get``); no ground
+        truth.  In a secure run only the supervisor may ask."""
         truth = self.service.truth
         with self._lock:
             info = {
@@ -127,6 +157,8 @@ class FieldServer:
                 "seed": truth.seed,
                 "requests": self.service.requests,
                 "invalid": self.invalid,
+                "forged": self.forged,
+                "refused": self.service.refused,
             }
         query.reply(
             query.key_expr, json.dumps(info).encode(), encoding=zenoh.Encoding.APPLICATION_JSON
@@ -154,13 +186,16 @@ async def serve(args: argparse.Namespace) -> int:
     if args.found_radius is not None:
         scenario = scenario.with_found_radius(args.found_radius)
     keys.check_run_name(args.run)
-    config = config_from_args(args)
+    if not (0 < args.max_step < float("inf")):
+        raise ValueError(f"--max-step must be a number > 0, got {args.max_step}")
+    config = config_from_args(args, pki.FIELD_IDENTITY)
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     session = await asyncio.to_thread(open_session, config)
-    server = FieldServer(session, args.run, FieldService(scenario, args.seed))
+    warn_if_insecure(args, pki.FIELD_IDENTITY)
+    server = FieldServer(session, args.run, FieldService(scenario, args.seed, args.max_step))
     seen: set[int] = set()
     alive: set[int] = set()
 
@@ -196,8 +231,9 @@ async def serve(args: argparse.Namespace) -> int:
         await close_session(session)
     if not args.quiet:
         print(
-            f"{PROG}: answered {server.service.requests} requests "
-            f"({server.invalid} invalid) for {len(seen)} robots",
+            f"{PROG}: answered {server.service.requests} requests for {len(seen)} robots; "
+            f"dropped {server.invalid} invalid, {server.forged} forged and "
+            f"{server.service.refused} refused (out of reach or ids not found)",
             file=sys.stderr,
         )
     return 0

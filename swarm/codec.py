@@ -16,13 +16,13 @@ from swarm.geometry import Bounds
 from swarm.messages import (
     MAX_BYTES,
     MAX_LIST,
+    MAX_MESSAGE_BYTES,
     SCHEMA_VERSION,
     InvalidMessage,
     Message,
     validate,
 )
 
-MAX_MESSAGE_BYTES = 16 * 2**20
 _KEYS = frozenset({"v", "kind", "from", "t", "r", "to", "body"})
 _LIMITS = {
     "max_str_len": 1024,

@@ -1,7 +1,11 @@
 """What every transport does on receipt, written once.
 
-A received payload is decoded and validated, then the receiver-side loss rule
-decides whether it reaches the inbox or leaves a tombstone there.  The memory
+A received payload is checked against its kind's size cap, decoded and
+validated, and believed only if the key it came on names the same sender, kind
+and recipient as the payload (on Zenoh, the access rules let only robot i
+publish under robot i's keys, so the key is the authenticated sender).  Then
+the receiver-side loss rule decides whether it reaches the inbox or leaves a
+tombstone there.  The memory
 bus and the Zenoh transport both deliver bytes here, so a message means the
 same thing, is dropped for the same reasons and is lost by the same rule in
 both bodies.
@@ -14,8 +18,9 @@ from collections.abc import Iterable
 from swarm.codec import decode
 from swarm.geometry import Bounds
 from swarm.inbox import Inbox
+from swarm.keys import check_run_name, check_topic, kind_of
 from swarm.loss import LossModel
-from swarm.messages import REPLY_OF, REQUEST_KINDS, InvalidMessage, Message
+from swarm.messages import REPLY_OF, REQUEST_KINDS, SIZE_CAPS, InvalidMessage, Message
 from swarm.transport import TransportStats
 
 
@@ -29,7 +34,9 @@ class Endpoint:
         loss: LossModel,
         bounds: Bounds | None,
         window: int = 2,
+        run: str = "memory",
     ) -> None:
+        self.run = check_run_name(run)
         self.robot_id = robot_id
         self.n_robots = n_robots
         self.loss = loss
@@ -62,9 +69,18 @@ class Endpoint:
         if msg.kind in REQUEST_KINDS:
             raise ValueError("requests go through request(), not publish()")
 
-    def _receive(self, data: bytes) -> None:
+    def _receive(self, key: str, data: bytes) -> None:
+        """File a payload that came on ``key``: dropped and counted if it is over its kind's
+        cap, invalid, or not what its key says (forged)."""
+        if len(data) > SIZE_CAPS.get(kind_of(self.run, key), 0):
+            self.stats.oversized += 1
+            return
         msg = self._decode(data)
         if msg is None:
+            return
+        if msg.sender == self.robot_id or not check_topic(self.run, key, msg):
+            # a robot never hears itself: a message in its name is someone else's
+            self.stats.forged += 1
             return
         if self.loss.keep(msg.sender, self.robot_id, msg.kind, msg.t, msg.r):
             self.inbox.put(msg)

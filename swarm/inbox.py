@@ -41,8 +41,8 @@ class Inbox:
     collected t minus ``window`` is stale; stored buckets that old are purged. ``ahead``: once
     a robot has collected, a message more than ``ahead`` iterations past the latest collected
     t is out of window and dropped: peers move in lockstep, a gather at a time, so only a
-    flood sends that far ahead.  Together they bound what an inbox holds after its first
-    collect (before it, a robot has not started and accepts any iteration).
+    flood sends that far ahead (before its first collect a robot counts as at iteration 0).
+    Together they bound what an inbox holds.
     """
 
     def __init__(
@@ -67,7 +67,8 @@ class Inbox:
         return self._latest_t is not None and t < self._latest_t - self.window
 
     def _is_ahead(self, t: int) -> bool:
-        return self._latest_t is not None and t > self._latest_t + self.ahead
+        # Before its first collect a robot is at iteration 0, and so is every peer.
+        return t > (self._latest_t or 0) + self.ahead
 
     def _slot(self, key: Key, sender: int) -> dict[int, Message | _Lost] | None:
         """Bucket to store into, or None (counted) if the entry is a duplicate, too late or

@@ -14,12 +14,16 @@ from collections.abc import Callable, Iterable
 from swarm.codec import encode, pack_validated
 from swarm.endpoint import Endpoint
 from swarm.geometry import Bounds
+from swarm.keys import topic
 from swarm.loss import LossModel
 from swarm.messages import FIELD, REQUEST_KINDS, Message, validate
 from swarm.transport import SwarmIncomplete, missing_parts
 
 Observer = Callable[[Message], None]
 FieldHandler = Callable[[Message], Message | None]
+MEMORY_RUN = "memory"
+"""The run name of the bus's keys: receivers check a message against its key on every
+transport, so the bus files each message under the key Zenoh would carry it on."""
 
 
 class MemoryBus:
@@ -79,10 +83,11 @@ class MemoryBus:
             receivers = (msg.to,)
         else:
             receivers = ()
+        key = topic(MEMORY_RUN, msg)
         for dst in receivers:
             if dst == msg.sender or dst in self._dead:
                 continue
-            self._endpoints[dst]._receive(data)
+            self._endpoints[dst]._receive(key, data)
 
 
 class MemoryTransport(Endpoint):
@@ -91,7 +96,7 @@ class MemoryTransport(Endpoint):
     label = "the memory bus"
 
     def __init__(self, bus: MemoryBus, robot_id: int, window: int = 2) -> None:
-        super().__init__(robot_id, bus.n_robots, bus.loss, bus.bounds, window)
+        super().__init__(robot_id, bus.n_robots, bus.loss, bus.bounds, window, MEMORY_RUN)
         self.bus = bus
 
     async def publish(self, msg: Message) -> None:

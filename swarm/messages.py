@@ -51,8 +51,27 @@ ADDRESSED_KINDS = frozenset({SAMPLES})
 
 # Hostile-input limits; generous for the swarm sizes we run, small enough to bound memory.
 MAX_LIST = 65_536
-MAX_BYTES = 8 * 2**20
+MAX_BYTES = 4 * 2**20
+
+_KIB = 2**10
+SIZE_CAPS: dict[str, int] = {
+    STATE: 1 * _KIB,
+    CONSENSUS: 1024 * _KIB,
+    SAMPLES: 1024 * _KIB,
+    SOURCES: 64 * _KIB,
+    ESTIMATE: 4096 * _KIB,
+    RUN: 64 * _KIB,
+    **{kind: 1 * _KIB for kind in (*REPLY_OF, *REPLY_OF.values())},
+}
+"""Largest encoded message of each kind a receiver reads; larger ones are dropped unread.
+
+About 10x to 100x the largest seen (10 robots, 10 sources, 150 iterations: state 106 B,
+consensus 1.7 KB, samples 251 B, sources 255 B, estimate 11 KB, run 1.8 KB), so a
+legitimate message is never near its cap and a flood of large ones costs little."""
+MAX_MESSAGE_BYTES = max(SIZE_CAPS.values())
 MAX_STR = 64
+MAX_ROUND = 1023
+"""Largest round index r: with rounds unbounded, one iteration could fill an inbox."""
 _MAX_INT = 2**63 - 1  # t/r/ids must fit a signed 64-bit int (loss-model hash, msgpack)
 
 
@@ -260,7 +279,7 @@ def validate(msg: Message, *, bounds: Bounds | None = None, n_robots: int | None
     if kind != RUN and (kind in REPLY_KINDS) != (sender == FIELD):
         raise InvalidMessage("sender: replies come from the field server, all else from robots")
     t = _int(msg.t, "t", 0)
-    r = _int(msg.r, "r", 0)
+    r = _int(msg.r, "r", 0, MAX_ROUND)
     to = None if msg.to is None else _int(msg.to, "to", FIELD, hi)
     if to is None and kind in ADDRESSED_KINDS:
         raise InvalidMessage("to: kind must be addressed")

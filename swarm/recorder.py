@@ -27,9 +27,11 @@ from pathlib import Path
 
 import zenoh
 
-from swarm import keys, zsession
+from swarm import keys, pki, zsession
 from swarm.cliutil import OneLineParser, UsageError, run_tool
 from swarm.mcaplog import JSON, MSGPACK, McapLog
+from swarm.messages import MAX_MESSAGE_BYTES
+from swarm.transport import TransportStats
 
 PROG = "dias-recorder"
 FLUSH_S = 1.0
@@ -90,6 +92,7 @@ class Recorder:
         self.robots: set[int] = set()
         self.seen_robot = False
         self.error: OSError | None = None
+        self.dropped = TransportStats()  # what a flood made it drop unread
         self._last_ns = 0
         self._done: asyncio.TimerHandle | None = None
 
@@ -141,8 +144,11 @@ def _check(args: argparse.Namespace) -> Path:
     return out
 
 
-async def record(args: argparse.Namespace, out: Path, cfg: zenoh.Config) -> tuple[McapLog, int]:
-    """Record until stopped; returns the (closed) log and the exit status."""
+async def record(
+    args: argparse.Namespace, out: Path, cfg: zenoh.Config
+) -> tuple[McapLog, TransportStats, int]:
+    """Record until stopped; returns the (closed) log, what was dropped unread and the exit
+    status."""
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         log = McapLog(out)
@@ -159,9 +165,11 @@ async def record(args: argparse.Namespace, out: Path, cfg: zenoh.Config) -> tupl
         out.unlink(missing_ok=True)
         raise
     note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
+    zsession.warn_if_insecure(args, pki.SUPERVISOR_IDENTITY)
     rec = Recorder(log, stop, exit_when_done=args.exit_when_done, linger=args.linger, note=note)
     try:
-        session.declare_subscriber(keys.everything(args.run), zsession.to_loop(loop, rec.on_put))
+        intake = zsession.Intake(loop, rec.on_put, rec.dropped)
+        session.declare_subscriber(keys.everything(args.run), intake.callback(MAX_MESSAGE_BYTES))
         session.liveliness().declare_subscriber(
             f"{keys.prefix(args.run)}/alive/**",
             zsession.alive_to_loop(loop, rec.on_alive),
@@ -187,8 +195,8 @@ async def record(args: argparse.Namespace, out: Path, cfg: zenoh.Config) -> tupl
             rec.error = rec.error or e
     if rec.error is not None:
         print(f"{PROG}: error: writing {out}: {rec.error.strerror or rec.error}", file=sys.stderr)
-        return log, 1
-    return log, 0
+        return log, rec.dropped, 1
+    return log, rec.dropped, 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -196,12 +204,14 @@ def main(argv: list[str] | None = None) -> int:
 
     def body(args: argparse.Namespace) -> int:
         out = _check(args)
-        cfg = zsession.config_from_args(args)
-        log, status = asyncio.run(record(args, out, cfg))
+        cfg = zsession.config_from_args(args, pki.SUPERVISOR_IDENTITY)
+        log, lost, status = asyncio.run(record(args, out, cfg))
         topics = len(log.counts)
+        dropped = lost.oversized + lost.overflow
         print(
             f"recorded {log.total} message{'s' if log.total != 1 else ''} on {topics} "
             f"topic{'s' if topics != 1 else ''} to {out}"
+            + (f" (dropped {dropped} unread: too large or too many at once)" if dropped else "")
         )
         return status
 

@@ -26,6 +26,9 @@ class TransportStats:
     delivered: int = 0  # messages accepted into this endpoint's inbox
     lost: int = 0  # dropped by the loss model (tombstoned)
     invalid: int = 0  # failed decode/validation (or rejected payload, e.g. wrong length)
+    forged: int = 0  # well formed, but the key does not name its sender, kind or recipient
+    oversized: int = 0  # larger than its kind's cap (swarm.messages.SIZE_CAPS), not read
+    overflow: int = 0  # arrived while too much was already waiting to be read, not read
     duplicates: int = 0  # a second message for the same (kind, t, r, sender)
     stale: int = 0  # too old, or arrived after its (kind, t, r) was collected without it
     out_of_window: int = 0  # too far ahead of the latest collected iteration

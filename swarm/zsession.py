@@ -13,16 +13,25 @@ import asyncio
 import contextlib
 import json
 import os
+import sys
+import threading
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from swarm import pki, zsecurity
 from swarm.cliutil import one_line
-from swarm.transport import TransportSetupError
+from swarm.messages import MAX_MESSAGE_BYTES
+from swarm.transport import TransportSetupError, TransportStats
 
 ENCODING = zenoh.Encoding("application/msgpack;dias.v1")
 """The Zenoh encoding of every msgpack payload of a run (swarm.codec)."""
+
+
+MAX_PENDING_BYTES = 32 * 2**20
+"""Bytes handed from Zenoh's threads to the event loop and not yet read; more is dropped."""
 
 
 class ZenohSetupError(TransportSetupError):
@@ -33,15 +42,20 @@ def make_config(
     listen: Sequence[str] = (),
     connect: Sequence[str] = (),
     config_file: str | os.PathLike[str] | None = None,
+    *,
+    certs: Path | None = None,
+    identity: str | None = None,
+    run: str | None = None,
 ) -> zenoh.Config:
-    """Peer-mode config: multicast scouting off, explicit endpoints.
+    """Peer-mode config: multicast scouting off, explicit endpoints, bounded messages.
 
     Multicast scouting would reach out over the default interface, so parallel
     runs on one machine could find each other; runs are joined by endpoints
     instead (gossip scouting, on by default, then forms a full mesh from one
-    seed).  A ``config_file`` (JSON5, Zenoh's own format) is the base for
-    anything else, for example TLS or a router; endpoints given on the command
-    line are applied on top of it.
+    seed).  With ``certs`` (a folder made by dias-certs), the session uses
+    mutual TLS as ``identity`` and the access rules of ``run``
+    (swarm.zsecurity).  A ``config_file`` (JSON5, Zenoh's own format) is the
+    base for anything else, for example a router; the rest is applied on top.
     """
     try:
         if config_file is not None:
@@ -50,12 +64,27 @@ def make_config(
             cfg = zenoh.Config()
             cfg.insert_json5("mode", '"peer"')
             cfg.insert_json5("scouting/multicast/enabled", "false")
-        if listen:
+        # Zenoh reassembles up to 1 GiB by default; nothing of ours is near this.
+        cfg.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE_BYTES + 4096))
+        if listen or config_file is None:
+            # Zenoh's default is to listen on tcp/[::]:0, every interface, in the clear; a
+            # process that only connects (the recorder) reaches its peers by itself.
             cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
         if connect:
             cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
     except Exception as e:  # zenoh raises ZError and others for bad files or endpoints
         raise ZenohSetupError(f"invalid Zenoh configuration: {one_line(e)}") from None
+    if certs is not None:
+        if identity is None or run is None:
+            raise ValueError("a secure config needs the identity and the run")
+        try:
+            zsecurity.check_tls_endpoints([*listen, *connect])
+            for path, value in zsecurity.secure_sections(certs, identity, run).items():
+                cfg.insert_json5(path, value)
+        except pki.CertificateError as e:
+            raise ZenohSetupError(f"--certs {certs}: {e}") from None
+        except Exception as e:
+            raise ZenohSetupError(f"invalid secure configuration: {one_line(e)}") from None
     return cfg
 
 
@@ -86,6 +115,50 @@ def to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bytes], Any]
         call_on_loop(loop, handle, str(sample.key_expr), sample.payload.to_bytes())
 
     return callback
+
+
+class Intake:
+    """Bounded hand-off of samples from Zenoh's threads to ``handle`` on the loop.
+
+    A sample larger than ``max_bytes`` is dropped unread (``stats.oversized``), and so is
+    any sample arriving while ``max_pending`` bytes already wait for the loop
+    (``stats.overflow``): a flood then costs a bounded amount of memory, however fast it
+    comes.  Both checks happen on Zenoh's thread, before the payload is copied.
+    """
+
+    def __init__(
+        self,
+        loop: asyncio.AbstractEventLoop,
+        handle: Callable[[str, bytes], Any],
+        stats: TransportStats,
+        max_pending: int = MAX_PENDING_BYTES,
+    ) -> None:
+        self.loop = loop
+        self.handle = handle
+        self.stats = stats
+        self.max_pending = max_pending
+        self.pending = 0
+        self._lock = threading.Lock()
+
+    def callback(self, max_bytes: int) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            n = len(sample.payload)
+            with self._lock:
+                if n > max_bytes:
+                    self.stats.oversized += 1
+                    return
+                if self.pending + n > self.max_pending:
+                    self.stats.overflow += 1
+                    return
+                self.pending += n
+            call_on_loop(self.loop, self._deliver, str(sample.key_expr), sample.payload.to_bytes())
+
+        return on_sample
+
+    def _deliver(self, key: str, data: bytes) -> None:
+        with self._lock:
+            self.pending -= len(data)
+        self.handle(key, data)
 
 
 def alive_to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bool], Any]):
@@ -125,12 +198,39 @@ def add_zenoh_arguments(p, *, default_run: str | None = None, title: str = "netw
         "one seed is enough, the peers then find each other",
     )
     g.add_argument(
+        "--certs",
+        type=Path,
+        metavar="DIR",
+        help="the run's certificates (made by dias-certs): mutual TLS and access rules, so "
+        "only the run's identities can connect, each only as itself; endpoints must then "
+        "be tls/HOST:PORT.  Without it the process is open to anyone who can reach it",
+    )
+    g.add_argument(
         "--zenoh-config",
         metavar="FILE",
-        help="a Zenoh JSON5 config file for anything else (TLS, a router, scouting); "
-        "--listen/--connect are applied on top of it",
+        help="a Zenoh JSON5 config file for anything else (a router, scouting); "
+        "--listen/--connect/--certs are applied on top of it",
     )
 
 
-def config_from_args(args) -> zenoh.Config:
-    return make_config(args.listen, args.connect, args.zenoh_config)
+def config_from_args(args, identity: str) -> zenoh.Config:
+    """The session config of a process holding ``identity``, from add_zenoh_arguments'."""
+    return make_config(
+        args.listen,
+        args.connect,
+        args.zenoh_config,
+        certs=args.certs,
+        identity=identity,
+        run=args.run,
+    )
+
+
+def warn_if_insecure(args, identity: str) -> None:
+    """On stderr (unless ``--quiet``), once a process is past its input checks: it runs
+    without certificates."""
+    if args.certs is None and not getattr(args, "quiet", False):
+        print(
+            f"warning: {identity} runs without --certs: anyone who can reach it can read and "
+            "forge the run's messages",
+            file=sys.stderr,
+        )

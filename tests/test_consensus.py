@@ -151,19 +151,21 @@ def test_seeded_loss_deterministic_and_matches_reference() -> None:
     g = random_connected(8, 0.3, seed=5)
     x0 = initial(8, seed=3)
     loss = LossModel(p=0.3, seed=11)
-    x1, heard1 = run(g, x0, 6, loss=loss, t=4)
-    x2, heard2 = run(g, x0, 6, loss=loss, t=4)
+    # t = 2, not 0, so the loss rule's dependence on t is exercised; a robot that has not
+    # collected yet is at iteration 0 and accepts at most 2 iterations ahead
+    x1, heard1 = run(g, x0, 6, loss=loss, t=2)
+    x2, heard2 = run(g, x0, 6, loss=loss, t=2)
     assert np.array_equal(x1, x2) and heard1 == heard2
-    ref = lossy_reference(g, x0, 6, loss, t=4)
+    ref = lossy_reference(g, x0, 6, loss, t=2)
     np.testing.assert_allclose(x1, ref, rtol=0, atol=1e-12)
     dropped = sum(len(g[i]) - len(h) for i, rounds in enumerate(heard1) for h in rounds)
     edges = sum(len(nb) for nb in g.values()) * 6
     assert 0.15 * edges < dropped < 0.45 * edges
     for i, rounds in enumerate(heard1):  # heard: exactly the edges keep() accepts
         for r, h in enumerate(rounds, start=1):
-            assert h == tuple(j for j in sorted(g[i]) if loss.keep(j, i, "consensus", 4, r))
+            assert h == tuple(j for j in sorted(g[i]) if loss.keep(j, i, "consensus", 2, r))
     assert not np.allclose(x1.sum(axis=0), x0.sum(axis=0))  # one-way loss breaks the sum
-    assert np.abs(x1 - lossy_reference(g, x0, 6, LossModel(), t=4)).max() > 1e-6
+    assert np.abs(x1 - lossy_reference(g, x0, 6, LossModel(), t=2)).max() > 1e-6
 
 
 def test_wrong_length_neighbour_is_absent_and_counted() -> None:

@@ -165,8 +165,8 @@ def test_observer_sees_every_publish_before_loss() -> None:
         bus.observe(late.append)
         await bus.endpoint(0).publish(state(0))
         await bus.endpoint(1).publish(state(1, to=2))
-        await bus.endpoint(2).publish(state(2, t=4))
-        assert [(m.sender, m.t) for m in seen] == [(0, 0), (1, 0), (2, 4)]
+        await bus.endpoint(2).publish(state(2, t=2))
+        assert [(m.sender, m.t) for m in seen] == [(0, 0), (1, 0), (2, 2)]
         assert late == seen
         assert seen[0].body["velocity"] == (0.0, -0.5)  # normalised, as receivers see it
         assert sum(bus.endpoint(i).stats.delivered for i in range(3)) == 0

@@ -60,6 +60,8 @@ def _recorder(out: Path, *extra: str) -> Iterator[tuple[subprocess.Popen, str]]:
             _wait_listening(port, proc)
         else:
             assert proc.stderr is not None
+            line = proc.stderr.readline()
+            assert line.startswith("warning: supervisor runs without --certs"), line
             line = proc.stderr.readline()  # the ready note: subscribers are declared
             assert READY in line, line + proc.stderr.read()
         yield proc, endpoint

@@ -7,11 +7,15 @@ the memory bus; what differs is only how bytes travel:
   BLOCK (nothing is dropped silently by a full queue) and ``express`` (sent at
   once, not batched: the swarm runs in lockstep);
 * the robot subscribes to the kinds it consumes, samples only when addressed
-  to it; Zenoh's callback threads hand the bytes to the event loop;
+  to it; Zenoh's callback threads hand the bytes to the event loop through a
+  bounded :class:`~swarm.zsession.Intake` (a message over its kind's size cap,
+  or one arriving while too much waits, is dropped unread and counted), and the
+  receive path checks each message against the key it came on;
 * peers are known from liveliness tokens, not from a list; a vanished token
   wakes every pending collect, so nobody waits for a dead robot;
-* field requests are Zenoh queries to the field's queryables, completed from
-  Zenoh's reply callbacks into an asyncio future;
+* field requests are Zenoh queries on the robot's own request key
+  (``field/<kind>/<id>``, the only one its certificate may query), completed
+  from Zenoh's reply callbacks into an asyncio future;
 * joining (``async with``) opens the session, declares the subscriptions,
   checks that no live process holds our id, and only then declares our
   liveliness token; leaving undeclares everything and closes the session.
@@ -30,22 +34,32 @@ from collections.abc import Callable
 
 import zenoh
 
-from swarm import keys
+from swarm import keys, pki
 from swarm.codec import encode
 from swarm.endpoint import Endpoint
 from swarm.geometry import Bounds
 from swarm.loss import LossModel
-from swarm.messages import CONSENSUS, REQUEST_KINDS, SAMPLES, SOURCES, STATE, Message
+from swarm.messages import (
+    CONSENSUS,
+    REPLY_OF,
+    REQUEST_KINDS,
+    SAMPLES,
+    SIZE_CAPS,
+    SOURCES,
+    STATE,
+    Message,
+)
 from swarm.transport import RobotIdTaken, RobotSpec, SwarmIncomplete, missing_parts
 from swarm.zsession import (
     ENCODING,
+    Intake,
     add_zenoh_arguments,
     alive_to_loop,
     call_on_loop,
     close_session,
     config_from_args,
     open_session,
-    to_loop,
+    warn_if_insecure,
 )
 
 CONSUMED = (STATE, SAMPLES, CONSENSUS, SOURCES)
@@ -73,9 +87,8 @@ class ZenohTransport(Endpoint):
         join_timeout: float = 30.0,
         settle: float = SETTLE_S,
     ) -> None:
-        super().__init__(robot_id, n_robots, loss or LossModel(), bounds)
+        super().__init__(robot_id, n_robots, loss or LossModel(), bounds, run=run)
         self.config = config
-        self.run = keys.check_run_name(run)
         self.label = f"run {self.run!r}"
         self.join_timeout = join_timeout
         self.settle = settle
@@ -133,11 +146,12 @@ class ZenohTransport(Endpoint):
         :attr:`id_taken` before we claim it.
         """
         loop = asyncio.get_running_loop()
+        intake = Intake(loop, self._receive, self.stats)
         for kind in CONSUMED:
             self._declared.append(
                 self.session.declare_subscriber(
                     keys.subscription(self.run, kind, self.robot_id),
-                    to_loop(loop, lambda _key, data: self._receive(data)),
+                    intake.callback(SIZE_CAPS[kind]),
                     allowed_origin=zenoh.Locality.REMOTE,
                 )
             )
@@ -218,9 +232,10 @@ class ZenohTransport(Endpoint):
         loop = asyncio.get_running_loop()
         done: asyncio.Future[bytes | None] = loop.create_future()
         replies: list[bytes] = []
+        cap = SIZE_CAPS[REPLY_OF[msg.kind]]
 
         def on_reply(reply: zenoh.Reply) -> None:
-            if reply.ok is not None:
+            if reply.ok is not None and len(reply.ok.payload) <= cap and not replies:
                 replies.append(reply.ok.payload.to_bytes())
 
         def on_done() -> None:
@@ -231,7 +246,7 @@ class ZenohTransport(Endpoint):
                 done.set_result(value)
 
         self.session.get(
-            keys.field_query(self.run, msg.kind),
+            keys.field_query(self.run, msg.kind, self.robot_id),
             zenoh.handlers.Callback(on_reply, on_done),
             payload=encode(msg, n_robots=self.n_robots),
             encoding=ENCODING,
@@ -257,8 +272,11 @@ def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
     """``spec``'s transport from the options of :func:`add_arguments`; raises ValueError
     for a bad --run and ZenohSetupError for a bad configuration."""
     run = keys.check_run_name(args.run)
+    identity = pki.robot_identity(spec.robot_id)
+    config = config_from_args(args, identity)
+    warn_if_insecure(args, identity)
     return ZenohTransport(
-        config_from_args(args),
+        config,
         run,
         spec.robot_id,
         spec.n_robots,
