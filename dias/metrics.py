@@ -1,8 +1,9 @@
 """Scoring a run from the messages its robots published.
 
 :class:`RunLog` is an observer: it sees every ``estimate`` and ``sources``
-message, whether from the memory bus or (later) from a recording, and
-computes the paper's metrics from them alone.  Ground truth enters only at
+message, and each robot's ``finish`` event with its transport's counters,
+whether from the memory bus or from a recording, and computes the paper's
+metrics from them alone.  Ground truth enters only at
 scoring time, through the scenario.
 """
 
@@ -15,7 +16,8 @@ import numpy as np
 
 from agent.estimate.grid import Grid
 from fieldsim.scenario import Scenario
-from swarm.messages import Message, unpack_array, unpack_mask
+from swarm.messages import RUN, InvalidMessage, Message, run_event_info, unpack_array, unpack_mask
+from swarm.transport import TransportStats
 
 
 def wrmse(mean: np.ndarray, truth: np.ndarray) -> float:
@@ -43,6 +45,7 @@ class RunLog:
         self.grid = grid
         self.estimates: dict[int, dict[int, _Estimate]] = defaultdict(dict)  # t -> robot -> est
         self.declared: dict[int, tuple[int, int, tuple[float, float]]] = {}  # id -> (t, robot, pos)
+        self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
 
     def __call__(self, msg: Message) -> None:
         if msg.kind == "estimate":
@@ -60,6 +63,13 @@ class RunLog:
                 prev = self.declared.get(int(i))
                 if prev is None or (msg.t, msg.sender) < prev[:2]:
                     self.declared[int(i)] = (msg.t, msg.sender, tuple(p))
+        elif msg.kind == RUN and msg.body["event"] == "finish" and 0 <= msg.sender < self.n_robots:
+            try:
+                stats = run_event_info(msg).get("stats")
+            except InvalidMessage:
+                return
+            if isinstance(stats, dict):
+                self.traffic.setdefault(msg.sender, _counters(stats))
 
     @property
     def iterations_run(self) -> int:
@@ -116,5 +126,16 @@ class RunLog:
             "modes": modes,
             "targets": targets,
             "decision_ms_median": float(np.median(flat_ms)) if flat_ms else 0.0,
+            "traffic": {str(r): self.traffic[r] for r in robots if r in self.traffic},
             "timing": {"decision_ms": decision_ms},
         }
+
+
+def _counters(stats: dict) -> dict[str, int]:
+    """A robot's reported transport counters (swarm.transport.TransportStats), only the known
+    names and only non-negative ints, so a hostile report cannot bloat a result."""
+    return {
+        k: v
+        for k in TransportStats.__dataclass_fields__
+        if isinstance(v := stats.get(k), int) and not isinstance(v, bool) and 0 <= v < 2**63
+    }

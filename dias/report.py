@@ -28,6 +28,7 @@ from dias.metrics import RunLog
 from dias.result import assemble_result, write_outputs
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
+from swarm import keys
 from swarm.cliutil import OneLineParser, make_out_dir, run_tool
 from swarm.codec import decode
 from swarm.mcaplog import MSGPACK, McapError, read_mcap
@@ -77,31 +78,39 @@ class Recording:
     inputs: RunInputs  # the robots' start inputs, with the field's seed
     messages: list[Message]
     kinds: Counter[str]
-    invalid: int
+    skipped: Counter[str]  # reason -> messages not scored
     wall_s: float | None
     notes: list[str] = field(default_factory=list)
 
 
 def load_recording(path: Path) -> Recording:
-    """Read and decode ``path``; ReportError when it cannot be scored."""
+    """Read and decode ``path``; ReportError when it cannot be scored.
+
+    A recording may be hostile, so a message is scored only if a receiver of the run would
+    have believed it: it decodes and validates, its topic is where its sender publishes it
+    in this run (the run of the field's scenario event), it is the first for its (kind, t,
+    r, sender, recipient), it comes before its sender's finish event and no later than the
+    run's last iteration.  Everything else is skipped and counted, so time and memory stay
+    proportional to the file, whatever its iterations say.
+    """
     notes: list[str] = []
+    skipped: Counter[str] = Counter()
+    decoded: list[tuple[str, Message, int]] = []
     try:
-        records = list(read_mcap(path, on_truncated=notes.append))
+        for topic, data, log_time, encoding in read_mcap(path, on_truncated=notes.append):
+            if encoding != MSGPACK:  # liveliness events (json) and anything foreign
+                continue
+            try:
+                decoded.append((topic, decode(data), log_time))
+            except InvalidMessage:
+                skipped["invalid"] += 1
     except McapError as e:
         raise ReportError(str(e)) from None
-    decoded: list[tuple[Message, int]] = []
-    invalid = 0
-    for _topic, data, log_time, encoding in records:
-        if encoding != MSGPACK:  # liveliness events (json) and anything foreign
-            continue
-        try:
-            decoded.append((decode(data), log_time))
-        except InvalidMessage:
-            invalid += 1
 
+    run: str | None = None
     scenario_ev: tuple[Scenario, int] | None = None
     starts: dict[int, RunInputs] = {}
-    for msg, _ in decoded:
+    for topic, msg, _ in decoded:
         if msg.kind != RUN:
             continue
         try:
@@ -109,11 +118,17 @@ def load_recording(path: Path) -> Recording:
             event = msg.body["event"]
             if event == "scenario" and msg.sender == FIELD and scenario_ev is None:
                 scenario_ev = _scenario(info)
-            elif event == "start" and msg.sender != FIELD:
+                run = _run_of(topic, msg)
+            elif (
+                event == "start"
+                and msg.sender != FIELD
+                and run is not None
+                and keys.check_topic(run, topic, msg)
+            ):
                 starts.setdefault(msg.sender, RunInputs.from_dict(info))
         except (InvalidMessage, ScenarioError, KeyError, TypeError, ValueError):
-            invalid += 1
-    if scenario_ev is None:
+            skipped["invalid"] += 1
+    if scenario_ev is None or run is None:
         raise ReportError(f"{path}: no scenario event in the recording (is the field recorded?)")
     if not starts:
         raise ReportError(f"{path}: no robot start event in the recording")
@@ -133,18 +148,28 @@ def load_recording(path: Path) -> Recording:
     messages: list[Message] = []
     kinds: Counter[str] = Counter()
     times: list[int] = []
-    for msg, log_time in decoded:
+    seen: set[tuple] = set()
+    finished: set[int] = set()
+    for topic, msg, log_time in decoded:
         kinds[msg.kind] += 1
         times.append(log_time)
-        try:  # what a receiver of this run would accept, and an estimate RunLog can use
-            m = validate(msg, bounds=scenario.map, n_robots=n)
-            if m.kind == ESTIMATE:
-                cell = unpack_mask(m.body["cell"], grid_n)
-                unpack_array(m.body["mean"], int(cell.sum()))
-        except InvalidMessage:
-            invalid += 1
+        why = _skip_reason(msg, topic, run, start.max_iters, seen, finished)
+        if why is None:
+            try:  # what a receiver of this run would accept, and an estimate RunLog can use
+                m = validate(msg, bounds=scenario.map, n_robots=n)
+                if m.kind == ESTIMATE:
+                    cell = unpack_mask(m.body["cell"], grid_n)
+                    unpack_array(m.body["mean"], int(cell.sum()))
+            except InvalidMessage:
+                why = "invalid"
+        if why is not None:
+            skipped[why] += 1
             continue
+        if msg.kind == RUN and msg.body["event"] == "finish":
+            finished.add(msg.sender)
         messages.append(m)
+    messages, cut = _contiguous(messages)
+    skipped["after the last iteration"] += cut
     wall_s = (max(times) - min(times)) / 1e9 if times else None
     if seed != start.seed:
         notes.append(f"the field's seed is {seed}, the robots' {start.seed}; using the field's")
@@ -153,10 +178,50 @@ def load_recording(path: Path) -> Recording:
         inputs=dataclasses.replace(start, seed=seed),
         messages=messages,
         kinds=kinds,
-        invalid=invalid,
+        skipped=+skipped,
         wall_s=wall_s,
         notes=notes,
     )
+
+
+def _run_of(topic: str, msg: Message) -> str:
+    """The run a scenario event names by its topic (``dias/<run>/field/run``)."""
+    parts = topic.split("/")
+    if len(parts) != 4 or parts[0] != keys.ROOT:
+        raise InvalidMessage("scenario event: not on a run's topic")
+    run = keys.check_run_name(parts[1])
+    if not keys.check_topic(run, topic, msg):
+        raise InvalidMessage("scenario event: not on the field's topic")
+    return run
+
+
+def _skip_reason(
+    msg: Message, topic: str, run: str, max_iters: int, seen: set[tuple], finished: set[int]
+) -> str | None:
+    """Why a receiver of ``run`` would not have believed ``msg``, or None."""
+    if not keys.check_topic(run, topic, msg):
+        return "forged"
+    if msg.sender in finished:
+        return "after its sender finished"
+    if msg.t > max_iters:
+        return "after the last iteration"
+    ident = (msg.kind, msg.t, msg.r, msg.sender, msg.to)
+    if ident in seen:
+        return "duplicate"
+    seen.add(ident)
+    return None
+
+
+def _contiguous(messages: list[Message]) -> tuple[list[Message], int]:
+    """Only the iterations 0..T-1 that every robot's lockstep went through, T being the first
+    iteration nobody published an estimate for (so a stray far-future message cannot stretch
+    the run); returns the kept messages and how many were cut."""
+    with_estimate = {m.t for m in messages if m.kind == ESTIMATE}
+    last = 0
+    while last in with_estimate:
+        last += 1
+    kept = [m for m in messages if m.kind == RUN or m.t < last]
+    return kept, len(messages) - len(kept)
 
 
 def _scenario(info: dict[str, Any]) -> tuple[Scenario, int]:
@@ -190,8 +255,10 @@ def report(args: argparse.Namespace) -> str:
     except OSError as e:
         raise ReportError(f"--out {out}: cannot write ({e.strerror or e})") from None
     line = summary(result, rec.scenario, written)
-    if rec.invalid:
-        line += f"; skipped {rec.invalid} invalid message{'s' if rec.invalid != 1 else ''}"
+    if rec.skipped:
+        total = sum(rec.skipped.values())
+        why = ", ".join(f"{k} {v}" for k, v in sorted(rec.skipped.items()))
+        line += f"; skipped {total} message{'s' if total != 1 else ''} ({why})"
     return line
 
 

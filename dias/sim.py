@@ -105,9 +105,11 @@ async def run_swarm(
             recorder(start_event(i, inputs))
     started = time.perf_counter()
     iterations = await _run_all(brains, max_iters)
-    if recorder is not None:
-        for i, brain in enumerate(brains):
-            recorder(finish_event(i, iterations[i], brain.transport.stats))
+    for i, brain in enumerate(brains):
+        finish = finish_event(i, iterations[i], brain.transport.stats)
+        log(finish)
+        if recorder is not None:
+            recorder(finish)
     result = assemble_result(log, scenario, inputs)
     result["timing"]["wall_s"] = time.perf_counter() - started
     return result, log
