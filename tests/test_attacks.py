@@ -1,0 +1,120 @@
+"""Issue 10's attacks against a real secure swarm: deploy/local.sh, one process per robot.
+
+A hostile peer (tests/attacker.py) joins before the robots and attacks for the whole run:
+forged sources, consensus, samples and state, a replay of another run, a rogue field,
+squatted tokens, oversized and far-future messages, a scan of the map and reads of the
+scenario and status.  First it has no certificate of the run's CA, then it holds robot 1's
+certificate and acts as robot 0 and as the field.  Either way the run's result equals the
+unattacked one (timing aside), and what the attacker learnt is nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_runtime import BIN, ENV, LOCAL_SH, free_ports
+
+from dias.cli import sim_main
+
+ATTACKER = Path(__file__).with_name("attacker.py")
+SCENE = ["--set", "paper3", "--trial", "0"]
+UNTIMED = ("timing", "decision_ms_median", "traffic")
+
+
+def _local(out: Path, port: int, *extra: str) -> dict:
+    proc = subprocess.run(
+        ["bash", str(LOCAL_SH), *SCENE, "--out", str(out), "--port", str(port), "--quiet", *extra],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=ENV,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((out / "result.json").read_text())
+
+
+def _scored(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k not in UNTIMED}
+
+
+@pytest.fixture(scope="module")
+def swarm(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The run's certificates, a recording of another run to replay, and the unattacked
+    result."""
+    tmp = tmp_path_factory.mktemp("attacks")
+    certs = tmp / "certs"
+    subprocess.run([str(BIN / "dias-certs"), str(certs), "--robots", "3"], check=True, timeout=60)
+    other = tmp / "trial1.mcap"
+    argv = ["--set", "paper3", "--trial", "1", "--record", str(other), "--out", str(tmp / "t1")]
+    assert sim_main([*argv, "--quiet", "--no-figure"]) == 0
+    (port,) = free_ports(1)
+    clean = _local(tmp / "clean", port, "--certs", str(certs))
+    return {"tmp": tmp, "certs": certs, "replay": other, "clean": clean}
+
+
+def _attacked(swarm: dict, name: str, attacker: list[str]) -> tuple[dict, dict]:
+    """The attacked run's result and the attacker's report."""
+    tmp = swarm["tmp"]
+    (port,) = free_ports(1)
+    report = tmp / f"{name}-attacker.json"
+    run = f"attacked-{name}"
+    hostile = subprocess.Popen(
+        [
+            sys.executable,
+            str(ATTACKER),
+            "--run",
+            run,
+            "--connect",
+            f"tls/127.0.0.1:{port}",
+            "--replay",
+            str(swarm["replay"]),
+            "--duration",
+            "14",
+            "--report",
+            str(report),
+            *attacker,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(1.0)  # it is waiting for the field when the run starts
+        result = _local(tmp / name, port, "--run", run, "--certs", str(swarm["certs"]))
+        _, err = hostile.communicate(timeout=60)
+    finally:
+        hostile.kill()
+    assert hostile.returncode == 0, err
+    return result, json.loads(report.read_text())
+
+
+def test_an_attacker_without_a_certificate_changes_nothing_and_learns_nothing(swarm) -> None:
+    result, seen = _attacked(swarm, "nocert", [])
+    assert _scored(result) == _scored(swarm["clean"])
+    assert seen["sent"] > 1000  # it did attack
+    assert seen["scenario"] == seen["status"] == seen["detect_answers"] == 0
+    for counts in result["traffic"].values():  # nothing of it even reached a robot
+        assert counts["forged"] == counts["oversized"] == counts["out_of_window"] == 0
+
+
+def test_an_insider_with_robot_1s_certificate_cannot_act_as_robot_0_or_the_field(swarm) -> None:
+    certs = ["--certs", str(swarm["certs"]), "--identity", "robot-1"]
+    result, seen = _attacked(swarm, "insider", certs)
+    assert _scored(result) == _scored(swarm["clean"])
+    assert seen["sent"] > 1000
+    # the scan, the scenario and the status are the field's and the supervisor's alone
+    assert seen["detect_hits"] == seen["scenario"] == seen["status"] == 0
+    traffic = result["traffic"]
+    assert set(traffic) == {"0", "1", "2"}
+    for robot, counts in traffic.items():
+        # its messages under its own keys that name robot 0 as the sender (and, to robot 1,
+        # any message in robot 1's name: a robot never hears itself)
+        assert counts["forged"] > 0, (robot, counts)
+    for robot in ("0", "2"):  # its iteration-10**6 message in its own name
+        assert traffic[robot]["out_of_window"] > 0, (robot, traffic[robot])
+    print("insider:", json.dumps(seen), json.dumps(traffic))
