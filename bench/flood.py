@@ -43,9 +43,7 @@ def main() -> int:
     field_port, a, b = free_ports(3)
     seed = f"tls/127.0.0.1:{field_port}"
     common = ["--run", "flood", "--certs", str(certs), "--set", "paper3", "--trial", "0"]
-    procs = [
-        subprocess.Popen([str(BIN / "dias-fieldsim"), *common, "--listen", seed, "--quiet"])
-    ]
+    procs = [subprocess.Popen([str(BIN / "dias-fieldsim"), *common, "--listen", seed, "--quiet"])]
     agents = {}
     for i, port in ((0, a), (2, b)):
         cmd = [str(BIN / "dias-agent"), "--id", str(i), *common, "--connect", seed]
@@ -79,13 +77,16 @@ def main() -> int:
             for i, proc in agents.items():
                 peak[i] = max(peak[i], rss_mb(proc.pid))
             time.sleep(0.5)
-        sent = json.loads(report.read_text())["sent"]
+        seen = json.loads(report.read_text())
     finally:
         for proc in procs:
             proc.terminate()
         for proc in procs:
             proc.wait(10)
-    print(f"flood of {args.seconds:g} s by robot 1's certificate: {sent} messages sent")
+    print(
+        f"flood of {args.seconds:g} s by robot 1's certificate: {seen['sent']} messages sent, "
+        f"{seen['big']} of them 8 MB"
+    )
     print("agent  before MB  peak MB  growth MB")
     for i in agents:
         print(f"{i:>5}  {before[i]:9.1f}  {peak[i]:7.1f}  {peak[i] - before[i]:9.1f}")

@@ -206,7 +206,7 @@ def _skip_reason(
     if msg.t > max_iters:
         return "after the last iteration"
     ident = (msg.kind, msg.t, msg.r, msg.sender, msg.to)
-    if ident in seen:
+    if ident in seen and msg.kind != RUN:  # the field repeats its scenario for late joiners
         return "duplicate"
     seen.add(ident)
     return None

@@ -64,7 +64,8 @@ def make_config(
             cfg = zenoh.Config()
             cfg.insert_json5("mode", '"peer"')
             cfg.insert_json5("scouting/multicast/enabled", "false")
-        # Zenoh reassembles up to 1 GiB by default; nothing of ours is near this.
+        # Zenoh reassembles up to 1 GiB by default; nothing of ours is near this.  (Measured on
+        # 1.10.2: not enforced on loopback TCP, so Intake's caps are what holds.)
         cfg.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE_BYTES + 4096))
         if listen or config_file is None:
             # Zenoh's default is to listen on tcp/[::]:0, every interface, in the clear; a

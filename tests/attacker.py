@@ -146,7 +146,7 @@ def _scan(session: zenoh.Session, run: str, me: int, t: int, seen: dict) -> None
 def attack(args: argparse.Namespace) -> dict:
     run, me = args.run, int(args.identity.removeprefix("robot-")) if args.certs else 0
     session = zenoh.open(_config(args))
-    seen = {"scenario": 0, "status": 0, "detect_hits": 0, "detect_answers": 0, "sent": 0}
+    seen = {"scenario": 0, "status": 0, "detect_hits": 0, "detect_answers": 0, "sent": 0, "big": 0}
     latest = [0]
 
     def on_state(sample: zenoh.Sample) -> None:
@@ -196,6 +196,7 @@ def attack(args: argparse.Namespace) -> dict:
             for key, data in _forgeries(run, me, t + dt):
                 put(key, data)
         put(keys.topic(run, big), pack_validated(big))
+        seen["big"] += 1
         put(keys.topic(run, ahead), encode(ahead))
         put(keys.topic(run, scenario), encode(scenario))
         for key, data in replay[:200]:

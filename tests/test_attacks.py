@@ -100,6 +100,7 @@ def test_an_attacker_without_a_certificate_changes_nothing_and_learns_nothing(sw
     assert seen["scenario"] == seen["status"] == seen["detect_answers"] == 0
     for counts in result["traffic"].values():  # nothing of it even reached a robot
         assert counts["forged"] == counts["oversized"] == counts["out_of_window"] == 0
+    assert result["traffic"] == swarm["clean"]["traffic"]
 
 
 def test_an_insider_with_robot_1s_certificate_cannot_act_as_robot_0_or_the_field(swarm) -> None:
@@ -117,4 +118,11 @@ def test_an_insider_with_robot_1s_certificate_cannot_act_as_robot_0_or_the_field
         assert counts["forged"] > 0, (robot, counts)
     for robot in ("0", "2"):  # its iteration-10**6 message in its own name
         assert traffic[robot]["out_of_window"] > 0, (robot, traffic[robot])
+    # Not one of its messages got in: each robot accepted exactly what it accepted
+    # unattacked.  (Its puts under robot 0's keys never reach the application: every
+    # receiver's access rules drop them inside Zenoh, so they are not in these counts.)
+    clean = swarm["clean"]["traffic"]
+    assert {r: c["delivered"] for r, c in traffic.items()} == {
+        r: c["delivered"] for r, c in clean.items()
+    }
     print("insider:", json.dumps(seen), json.dumps(traffic))

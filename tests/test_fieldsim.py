@@ -307,3 +307,64 @@ def test_ground_truth() -> None:
     assert model.detect((5.0, 5.0)) is None
     assert model.n_sources == 3
     assert model.all_found([2, 0, 1, 1]) and not model.all_found([0, 1])
+
+
+# --- the physical world: what the field refuses ------------------------------------------
+
+
+def _ask(service, kind: str, robot: int, t: int, **body):
+    from swarm.messages import Message
+
+    return service.handle(Message(kind, robot, t, body=body))
+
+
+def test_a_robot_senses_only_where_it_can_be() -> None:
+    from fieldsim.service import FieldService
+
+    sc = Scenario.from_dict(_valid_dict())  # robot 0 starts at (1, 2); step 0.15 * 10 m
+    service = FieldService(sc, seed=0)
+    assert _ask(service, "measure", 0, 0, position=(1.0, 2.0)) is not None  # at its start
+    assert _ask(service, "measure", 0, 1, position=(1.0, 4.0)) is None  # 2 m in one step
+    assert _ask(service, "measure", 0, 1, position=(1.0, 3.4)) is not None  # 1.4 m
+    assert _ask(service, "measure", 0, 1, position=(1.0, 3.5)) is None  # one place per time
+    assert _ask(service, "measure", 0, 0, position=(1.0, 3.4)) is None  # no going back
+    # detect at t is where the robot moved to, t + 1: one more step allowed
+    assert _ask(service, "detect", 0, 1, position=(1.0, 4.8)) is not None
+    assert _ask(service, "measure", 0, 2, position=(1.0, 4.8)) is not None  # stayed there
+    assert _ask(service, "measure", 1, 0, position=(1.0, 2.0)) is None  # robot 1 is at (2, 2)
+    assert service.refused == 4
+
+
+def test_a_scan_of_the_map_learns_at_most_one_place_per_iteration() -> None:
+    """The hostile tester's 400-query detect scan found every source; now one answer."""
+    from fieldsim.service import FieldService
+
+    sc = Scenario.from_dict(_valid_dict())
+    service = FieldService(sc, seed=0)
+    grid = [(0.25 + 9.5 * (k % 20) / 19, 0.25 + 9.5 * (k // 20) / 19) for k in range(400)]
+    # every robot id, each grid point, at the next iteration
+    answers = [
+        reply
+        for robot in range(3)
+        for p in grid
+        if (reply := _ask(service, "detect", robot, 0, position=p)) is not None
+    ]
+    near = {r: [p for p in grid if math.dist(p, sc.robot_starts[r]) <= 1.5] for r in range(3)}
+    assert len(answers) == 3  # one per robot: its first point within 1.5 m of its start
+    assert all(near.values())
+    assert all(a.body["id"] is None for a in answers)  # no source within reach of a start
+    assert service.refused == 3 * 400 - 3
+
+
+def test_status_answers_only_for_ids_the_field_handed_out() -> None:
+    from fieldsim.service import FieldService
+
+    d = _valid_dict()
+    d["robot_starts"] = [[2.0, 5.0]]  # 1 m from source 0 at (2, 6)
+    service = FieldService(Scenario.from_dict(d), seed=0)
+    assert _ask(service, "status", 0, 0, known=[0, 1]) is None  # nothing found yet
+    found = _ask(service, "detect", 0, 0, position=(2.0, 5.8))
+    assert found is not None and found.body["id"] == 0
+    reply = _ask(service, "status", 0, 1, known=[0])
+    assert reply is not None and reply.body["all_found"] is False
+    assert _ask(service, "status", 0, 1, known=[0, 1]) is None  # id 1 never handed out

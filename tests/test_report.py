@@ -225,6 +225,7 @@ def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memo
         rc, seconds, peak_mb = proc.stdout.split()[-3:]
         assert rc == "0", proc.stderr
         assert float(seconds) < 10 and float(peak_mb) < 500, (name, seconds, peak_mb)
+        print(f"hostile recording {name}: {float(seconds):.2f} s, peak {float(peak_mb):.0f} MB")
         result = json.loads((out / "result.json").read_text())
         assert _without_wall(result) == _without_wall(recorded["sim"]), name
         assert "skipped 1 message" in proc.stdout, proc.stdout
