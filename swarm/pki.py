@@ -70,6 +70,23 @@ def _san(hosts: Iterable[str]) -> x509.SubjectAlternativeName:
     return x509.SubjectAlternativeName(names)
 
 
+def _builder(
+    subject: x509.Name, issuer: x509.Name, key: ed25519.Ed25519PrivateKey, days: float
+) -> x509.CertificateBuilder:
+    """A certificate of ``key`` for ``subject``, valid from 5 minutes ago (clock skew
+    between machines) for ``days``."""
+    now = datetime.datetime.now(datetime.timezone.utc)
+    return (
+        x509.CertificateBuilder()
+        .subject_name(subject)
+        .issuer_name(issuer)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - datetime.timedelta(minutes=5))
+        .not_valid_after(now + datetime.timedelta(days=days))
+    )
+
+
 def _write_key(path: Path, key: ed25519.Ed25519PrivateKey) -> None:
     data = key.private_bytes(
         serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()
@@ -87,15 +104,8 @@ def make_ca(folder: Path, days: float = 7.0) -> None:
     """A fresh CA in ``folder`` (ca.pem, ca.key)."""
     folder.mkdir(parents=True, exist_ok=True)
     key = ed25519.Ed25519PrivateKey.generate()
-    now = datetime.datetime.now(datetime.timezone.utc)
     cert = (
-        x509.CertificateBuilder()
-        .subject_name(_name("dias-ca"))
-        .issuer_name(_name("dias-ca"))
-        .public_key(key.public_key())
-        .serial_number(x509.random_serial_number())
-        .not_valid_before(now - datetime.timedelta(minutes=5))
-        .not_valid_after(now + datetime.timedelta(days=days))
+        _builder(_name("dias-ca"), _name("dias-ca"), key, days)
         .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
         .add_extension(
             x509.KeyUsage(
@@ -130,15 +140,8 @@ def issue(
     if not isinstance(ca_key, ed25519.Ed25519PrivateKey):
         raise CertificateError(f"{folder}/{CA_NAME}.key is not an Ed25519 key")
     key = ed25519.Ed25519PrivateKey.generate()
-    now = datetime.datetime.now(datetime.timezone.utc)
     cert = (
-        x509.CertificateBuilder()
-        .subject_name(_name(identity))
-        .issuer_name(ca_cert.subject)
-        .public_key(key.public_key())
-        .serial_number(x509.random_serial_number())
-        .not_valid_before(now - datetime.timedelta(minutes=5))
-        .not_valid_after(now + datetime.timedelta(days=days))
+        _builder(_name(identity), ca_cert.subject, key, days)
         .add_extension(_san(hosts), critical=False)
         .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
         .add_extension(

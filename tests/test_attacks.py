@@ -5,7 +5,8 @@ forged sources, consensus, samples and state, a replay of another run, a rogue f
 squatted tokens, oversized and far-future messages, a scan of the map and reads of the
 scenario and status.  First it has no certificate of the run's CA, then it holds robot 1's
 certificate and acts as robot 0 and as the field.  Either way the run's result equals the
-unattacked one (timing aside), and what the attacker learnt is nothing.
+unattacked one (timing aside), and what the attacker learnt is nothing.  Last, dias-report
+is given hostile versions of the unattacked run's recording.
 """
 
 from __future__ import annotations
@@ -20,6 +21,10 @@ import pytest
 from test_runtime import BIN, ENV, LOCAL_SH, free_ports
 
 from dias.cli import sim_main
+from swarm import keys
+from swarm.codec import decode, encode
+from swarm.mcaplog import McapLog, read_mcap
+from swarm.messages import Message
 
 ATTACKER = Path(__file__).with_name("attacker.py")
 SCENE = ["--set", "paper3", "--trial", "0"]
@@ -126,3 +131,65 @@ def test_an_insider_with_robot_1s_certificate_cannot_act_as_robot_0_or_the_field
         r: c["delivered"] for r, c in clean.items()
     }
     print("insider:", json.dumps(seen), json.dumps(traffic))
+
+
+STATE_BODY = {"position": (1.0, 1.0), "velocity": (0.0, 0.0), "mode": "warmup"}
+
+
+def _hostile_copy(source: Path, name: str, extra: list[Message], before_finish: bool) -> Path:
+    """The recording ``source`` with ``extra`` messages written on its run's own topics,
+    either just before the robots' finish events or after them (the robots have left)."""
+    path = source.with_name(f"{name}.mcap")
+    records = list(read_mcap(source))
+    run = next(topic for topic, *_ in records if topic.endswith("/field/run")).split("/")[1]
+    first_finish = next(i for i, (_, data, _, _) in enumerate(records) if b"finish" in data)
+    cut = first_finish if before_finish else len(records)
+    with McapLog(path) as log:
+        for topic, data, t, encoding in records[:cut]:
+            log.write(topic, data, t, encoding)
+        for msg in extra:
+            log.write(keys.topic(run, msg), encode(msg), records[cut - 1][2])
+        for topic, data, t, encoding in records[cut:]:
+            log.write(topic, data, t, encoding)
+    return path
+
+
+def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memory(
+    swarm: dict,
+) -> None:
+    """The attacks of issue 10 on dias-report, each in a subprocess, on the unattacked run's
+    own recording: the result is the unattacked one, in under 10 s and 500 MB."""
+    source = swarm["tmp"] / "clean" / "run.mcap"
+    est = next(
+        m
+        for _, d, _, enc in read_mcap(source)
+        if enc == "msgpack" and (m := decode(d)).kind == "estimate"
+    )
+    attacks = {
+        "far-future": ([Message("state", 1, 2**62, body=STATE_BODY)], True),
+        "estimate-1e6": ([Message("estimate", 1, 10**6, body=est.body)], True),
+        "late-sources": (
+            [Message("sources", 1, 0, body={"ids": [0, 1, 2], "positions": [[0, 0]] * 3})],
+            False,
+        ),
+    }
+    for name, (extra, before) in attacks.items():
+        path = _hostile_copy(source, name, extra, before)
+        out = swarm["tmp"] / f"{name}-report"
+        probe = (
+            "import resource, sys, time; from dias.report import main; t = time.perf_counter(); "
+            f"rc = main([{str(path)!r}, '--out', {str(out)!r}, '--no-figure', '--quiet']); "
+            "print(rc, time.perf_counter() - t, "
+            "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+        )
+        proc = subprocess.run(
+            [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60
+        )
+        rc, seconds, peak_mb = proc.stdout.split()[-3:]
+        assert rc == "0", proc.stderr
+        assert float(seconds) < 10 and float(peak_mb) < 500, (name, seconds, peak_mb)
+        print(f"hostile recording {name}: {float(seconds):.2f} s, peak {float(peak_mb):.0f} MB")
+        result = json.loads((out / "result.json").read_text())
+        unattacked = {k: v for k, v in swarm["clean"].items() if k != "timing"}
+        assert {k: v for k, v in result.items() if k != "timing"} == unattacked, name
+        assert "skipped 1 message" in proc.stdout, proc.stdout

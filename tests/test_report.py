@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections import Counter
 from pathlib import Path
 
@@ -14,7 +12,6 @@ from agent.runinfo import RunInputs, start_event
 from agent.settings import Settings
 from dias.cli import sim_main
 from dias.report import main as report_main
-from swarm import keys
 from swarm.codec import decode, encode
 from swarm.mcaplog import McapLog, read_mcap
 from swarm.messages import Message, run_event_info
@@ -174,58 +171,3 @@ def test_run_inputs_round_trip_and_reject_what_a_robot_never_writes() -> None:
     ]:
         with pytest.raises((ValueError, TypeError)):
             RunInputs.from_dict({**inputs.to_dict(), key: bad})
-
-
-def _hostile_copy(recorded: dict, name: str, extra: list[Message], before_finish: bool) -> Path:
-    """The recording with ``extra`` messages written on this run's own topics, either just
-    before the robots' finish events or after them (the robots have left)."""
-    path = recorded["tmp"] / f"{name}.mcap"
-    records = list(read_mcap(recorded["rec"]))
-    run = next(topic for topic, *_ in records if topic.endswith("/field/run")).split("/")[1]
-    first_finish = next(i for i, (_, data, _, _) in enumerate(records) if b"finish" in data)
-    cut = first_finish if before_finish else len(records)
-    with McapLog(path) as log:
-        for topic, data, t, encoding in records[:cut]:
-            log.write(topic, data, t, encoding)
-        for msg in extra:
-            log.write(keys.topic(run, msg), encode(msg), records[cut - 1][2])
-        for topic, data, t, encoding in records[cut:]:
-            log.write(topic, data, t, encoding)
-    return path
-
-
-def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memory(
-    recorded: dict,
-) -> None:
-    """Each attack of issue 10 on dias-report, in a subprocess: the result is the unattacked
-    one, in under 10 s and 500 MB."""
-    est = next(
-        decode(d) for _, d, _, _ in read_mcap(recorded["rec"]) if decode(d).kind == "estimate"
-    )
-    attacks = {
-        "far-future": ([Message("state", 1, 2**62, body=_STATE_BODY)], True),
-        "estimate-1e6": ([Message("estimate", 1, 10**6, body=est.body)], True),
-        "late-sources": (
-            [Message("sources", 1, 0, body={"ids": [0, 1, 2], "positions": [[0, 0]] * 3})],
-            False,
-        ),
-    }
-    for name, (extra, before) in attacks.items():
-        path = _hostile_copy(recorded, name, extra, before)
-        out = recorded["tmp"] / f"{name}-out"
-        probe = (
-            "import resource, sys, time; from dias.report import main; t = time.perf_counter(); "
-            f"rc = main([{str(path)!r}, '--out', {str(out)!r}, '--no-figure', '--quiet']); "
-            "print(rc, time.perf_counter() - t, "
-            "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
-        )
-        proc = subprocess.run(
-            [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60
-        )
-        rc, seconds, peak_mb = proc.stdout.split()[-3:]
-        assert rc == "0", proc.stderr
-        assert float(seconds) < 10 and float(peak_mb) < 500, (name, seconds, peak_mb)
-        print(f"hostile recording {name}: {float(seconds):.2f} s, peak {float(peak_mb):.0f} MB")
-        result = json.loads((out / "result.json").read_text())
-        assert _without_wall(result) == _without_wall(recorded["sim"]), name
-        assert "skipped 1 message" in proc.stdout, proc.stdout
