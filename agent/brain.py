@@ -147,7 +147,8 @@ class Brain:
         if reply is None:
             raise FieldUnavailable(
                 f"robot {self.id}: the field did not answer '{kind}' at iteration {t} "
-                f"within {self.settings.timeout:g} s"
+                f"within {self.settings.timeout:g} s (or refused it: a position out of the "
+                f"robot's reach)"
             )
         return reply.body
 

@@ -29,11 +29,12 @@ from fieldsim.truth import GroundTruth
 from swarm.geometry import Point
 from swarm.messages import DETECT, FIELD, MEASURE, STATUS, Message, run_event
 
-MAX_STEP = 0.15
+MAX_STEP = 0.25
 """Default speed bound: a robot moves at most this fraction of the map's larger side per
-iteration.  The fastest step seen in the benchmark runs is about 0.08 (dias, dias_plus,
-greedybo, gmes, doss and the oracle on paper7, hard4 and hard8), so legitimate motion
-never comes near it; a scan of the map would need hundreds of iterations."""
+iteration.  The fastest step seen is 0.100 (gmes on hard4 trial 0), over two trials each of
+dias, dias_plus, greedybo, gmes, doss and the oracle on paper7, hard4 and hard8 (the motion
+model caps the control, not the speed); the bound is 2.5 times that, and a scan of the map
+at one position per iteration still takes a robot hundreds of iterations."""
 
 
 class Whereabouts:

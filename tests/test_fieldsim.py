@@ -321,8 +321,8 @@ def _ask(service, kind: str, robot: int, t: int, **body):
 def test_a_robot_senses_only_where_it_can_be() -> None:
     from fieldsim.service import FieldService
 
-    sc = Scenario.from_dict(_valid_dict())  # robot 0 starts at (1, 2); step 0.15 * 10 m
-    service = FieldService(sc, seed=0)
+    sc = Scenario.from_dict(_valid_dict())  # robot 0 starts at (1, 2)
+    service = FieldService(sc, seed=0, max_step=0.15)  # 1.5 m per iteration on 10 m
     assert _ask(service, "measure", 0, 0, position=(1.0, 2.0)) is not None  # at its start
     assert _ask(service, "measure", 0, 1, position=(1.0, 4.0)) is None  # 2 m in one step
     assert _ask(service, "measure", 0, 1, position=(1.0, 3.4)) is not None  # 1.4 m
@@ -340,7 +340,7 @@ def test_a_scan_of_the_map_learns_at_most_one_place_per_iteration() -> None:
     from fieldsim.service import FieldService
 
     sc = Scenario.from_dict(_valid_dict())
-    service = FieldService(sc, seed=0)
+    service = FieldService(sc, seed=0)  # the default bound: 2.5 m per iteration on 10 m
     grid = [(0.25 + 9.5 * (k % 20) / 19, 0.25 + 9.5 * (k // 20) / 19) for k in range(400)]
     # every robot id, each grid point, at the next iteration
     answers = [
@@ -350,7 +350,7 @@ def test_a_scan_of_the_map_learns_at_most_one_place_per_iteration() -> None:
         if (reply := _ask(service, "detect", robot, 0, position=p)) is not None
     ]
     near = {r: [p for p in grid if math.dist(p, sc.robot_starts[r]) <= 1.5] for r in range(3)}
-    assert len(answers) == 3  # one per robot: its first point within 1.5 m of its start
+    assert len(answers) == 3  # one per robot: its first point within 2.5 m of its start
     assert all(near.values())
     assert all(a.body["id"] is None for a in answers)  # no source within reach of a start
     assert service.refused == 3 * 400 - 3
