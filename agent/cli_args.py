@@ -138,7 +138,7 @@ def make_loss(args: argparse.Namespace) -> LossModel:
     try:
         return LossModel(p=args.loss, seed=args.loss_seed)
     except ValueError as e:
-        raise UsageError(f"--loss: {e}") from None
+        raise UsageError(f"--loss/--loss-seed: {e}") from None
 
 
 SETTING_NAMES = setting_names()

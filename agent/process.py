@@ -135,10 +135,15 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
         if args.quiet
         else (lambda m: print(f"{PROG} {args.id}: {m}", file=sys.stderr))
     )
+    joined = time.monotonic()  # one --start-timeout for joining and waiting together
     try:
         async with transport:
             log(f"waiting for {n} robots and the field of {transport.label}")
-            await transport.wait_for_swarm(args.start_timeout)
+            left = args.start_timeout - (time.monotonic() - joined)
+            try:
+                await transport.wait_for_swarm(max(0.0, left))
+            except SwarmIncomplete as e:
+                raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
             brain = Brain(
                 args.id,
                 scenario.robot_starts[args.id],

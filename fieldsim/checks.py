@@ -22,8 +22,13 @@ class Invalid(ValueError):
 def number(value: Any, what: str) -> float:
     """``value`` as a finite float (bools and strings are not numbers)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise Invalid(f"{what} must be a number, got {value!r}")
-    v = float(value)
+        raise Invalid(f"{what} must be a number, got {str(value)[:40]!r}")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer like 10**400: JSON has no size limit on integers
+        raise Invalid(
+            f"{what} must be finite, got an integer of {len(str(value))} digits"
+        ) from None
     if not math.isfinite(v):
         raise Invalid(f"{what} must be finite, got {v}")
     return v

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from fieldsim.generate import random_scenario
 from fieldsim.paper import SET_HELP, SETS, paper_trial
-from fieldsim.scenario import Scenario
+from fieldsim.scenario import MAX_ROBOTS, Scenario
 from swarm.cliutil import OneLineParser, UsageError
 
 __all__ = ["OneLineParser", "UsageError", "add_scenario_arguments", "load_scenario"]
@@ -57,8 +57,8 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
 
 def check_scenario_arguments(args: argparse.Namespace) -> None:
     """Range checks argparse cannot express, each with its own plain message."""
-    if args.robots is not None and args.robots < 1:
-        raise UsageError(f"--robots must be >= 1, got {args.robots}")
+    if args.robots is not None and not 1 <= args.robots <= MAX_ROBOTS:
+        raise UsageError(f"--robots must be in 1..{MAX_ROBOTS}, got {args.robots}")
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     if args.random_sources is not None and args.random_sources < 1:

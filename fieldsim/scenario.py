@@ -36,6 +36,17 @@ _KEYS = ("map", "noise_std", "found_radius", "model", "sources", "robot_starts",
 _REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
 
 
+MAX_ROBOTS = 64
+"""Largest team: 10 robots run 2.4 iterations/s as processes on 2 cores, and the cost grows
+faster than the team, so larger teams would not finish a run here."""
+MAX_NOISE = 1e3
+"""Largest noise_std: the field's values are O(1); far larger noise overflows to inf."""
+MAX_NAME = 200
+MAX_FILE_BYTES = 16 * 2**20
+MAX_DEPTH = 32
+"""A scenario file is read only if it is at most 16 MiB and nests at most 32 levels."""
+
+
 class ScenarioError(ValueError):
     """A scenario is missing, unreadable or invalid; the message is one line."""
 
@@ -66,8 +77,10 @@ def _normalise(
     model: Any,
 ) -> dict[str, Any]:
     """Check every field and return them as plain floats/tuples (raises Invalid)."""
-    if not isinstance(name, str) or not name:
-        raise Invalid(f"'name' must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not name or len(name) > MAX_NAME:
+        raise Invalid(f"'name' must be a string of 1 to {MAX_NAME} characters, got {name!r:.80}")
+    if not name.isprintable():
+        raise Invalid(f"'name' must be printable (no control characters), got {name!r:.80}")
     if isinstance(map_, (str, bytes, Mapping)) or not isinstance(map_, (list, tuple)):
         raise Invalid("'map' must be [[xmin, xmax], [ymin, ymax]]")
     if len(map_) != 2:
@@ -77,8 +90,8 @@ def _normalise(
         if not lo < hi:
             raise Invalid(f"'map' {axis} range must have min < max, got [{lo:g}, {hi:g}]")
     noise = number(noise_std, "'noise_std'")
-    if noise < 0:
-        raise Invalid(f"'noise_std' must be >= 0, got {noise:g}")
+    if not 0 <= noise <= MAX_NOISE:
+        raise Invalid(f"'noise_std' must be in [0, {MAX_NOISE:g}], got {noise:g}")
     radius = number(found_radius, "'found_radius'")
     if radius <= 0:
         raise Invalid(f"'found_radius' must be > 0, got {radius:g}")
@@ -98,7 +111,10 @@ def _normalise(
         srcs.append(src)
 
     starts: list[Point] = []
-    for i, st in enumerate(_seq(robot_starts, "'robot_starts'")):
+    start_list = _seq(robot_starts, "'robot_starts'")
+    if len(start_list) > MAX_ROBOTS:
+        raise Invalid(f"'robot_starts' has {len(start_list)} robots; at most {MAX_ROBOTS}")
+    for i, st in enumerate(start_list):
         p = pair(st, f"robot start {i}")
         if not on_map(p, m):
             raise Invalid(f"robot start {i} ({p[0]:g}, {p[1]:g}) is off the map {_fmt_map(m)}")
@@ -221,21 +237,49 @@ class Scenario:
         p = Path(path)
         origin = f"scenario file {p}"
         try:
+            if p.stat().st_size > MAX_FILE_BYTES:
+                raise ScenarioError(f"{origin}: larger than {MAX_FILE_BYTES // 2**20} MiB")
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise ScenarioError(f"{origin}: not found") from None
         except (OSError, UnicodeDecodeError) as e:
             reason = getattr(e, "strerror", None) or str(e)
             raise ScenarioError(f"{origin}: cannot read ({reason})") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ScenarioError(
-                f"{origin}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
-            ) from None
-        return cls.from_dict(data, origin, default_name=p.stem or "scenario")
+        return cls.from_dict(load_json(text, origin), origin, default_name=p.stem or "scenario")
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the scenario as JSON in the file format ``load`` reads."""
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         Path(path).write_text(text + "\n", encoding="utf-8")
+
+
+def load_json(text: str, origin: str) -> Any:
+    """``text`` parsed as JSON, or ScenarioError: too deeply nested (checked first, so the
+    parser never recurses past :data:`MAX_DEPTH`), invalid, or an integer too long."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    if deepest > MAX_DEPTH:
+        raise ScenarioError(f"{origin}: JSON nested {deepest} levels deep; at most {MAX_DEPTH}")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ScenarioError(
+            f"{origin}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
+        ) from None
+    except ValueError as e:  # e.g. an integer beyond Python's digit limit
+        raise ScenarioError(f"{origin}: invalid JSON ({e})") from None

@@ -45,6 +45,8 @@ class LossModel:
             raise ValueError(f"loss probability must be in [0, 1], got {self.p!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ValueError("seed must be an int")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"seed must be in 0..2^63-1, got {self.seed}")
         object.__setattr__(self, "kinds", frozenset(self.kinds))
 
     def to_dict(self) -> dict[str, Any]:

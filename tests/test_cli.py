@@ -73,8 +73,30 @@ BAD = {
     ),
     "trial out of range": (lambda d: ["--trial", "99"], "trial 99"),
     "unknown set": (lambda d: ["--set", "paper9"], "paper9"),
-    "zero robots": (lambda d: ["--robots", "0"], "--robots must be >= 1"),
-    "negative robots": (lambda d: ["--robots", "-2"], "--robots must be >= 1"),
+    "zero robots": (lambda d: ["--robots", "0"], "--robots must be in 1..64"),
+    "negative robots": (lambda d: ["--robots", "-2"], "--robots must be in 1..64"),
+    "too many robots": (lambda d: ["--random-sources", "3", "--robots", "1000"], "1..64"),
+    "noise that overflows": (
+        lambda d: ["--scenario", str(_scenario_file(d, noise_std=1e308))],
+        "'noise_std' must be in [0, 1000]",
+    ),
+    "an integer of 401 digits": (
+        lambda d: ["--scenario", str(_write(d, _scenario_text(found_radius="1" + "0" * 400)))],
+        "integer of 401 digits",
+    ),
+    "an integer beyond the digit limit": (
+        lambda d: ["--scenario", str(_write(d, _scenario_text(found_radius="1" + "0" * 5000)))],
+        "invalid JSON",
+    ),
+    "JSON nested 100000 deep": (
+        lambda d: ["--scenario", str(_write(d, "[" * 100_000 + "]" * 100_000))],
+        "nested 100000 levels deep",
+    ),
+    "a name with a NUL byte": (
+        lambda d: ["--scenario", str(_scenario_file(d, name="a\u0000b"))],
+        "printable",
+    ),
+    "negative loss seed": (lambda d: ["--loss", "0.1", "--loss-seed", "-1"], "--loss-seed"),
     "robots not a number": (lambda d: ["--robots", "abc"], "--robots"),
     "more robots than starts": (lambda d: ["--robots", "9"], "robot starts"),
     "negative seed": (lambda d: ["--seed", "-1"], "--seed"),
@@ -89,6 +111,18 @@ BAD = {
     "unknown stop rule": (lambda d: ["--stop", "never"], "--stop"),
     "stop_endgame above 1": (lambda d: ["-p", "stop_endgame=1.5"], "stop_endgame"),
 }
+
+
+def _scenario_text(**change: object) -> str:
+    """A scenario's JSON with ``change`` spliced in as raw JSON numbers (json.dumps cannot
+    write an integer Python refuses to read back, so the text is built by hand)."""
+    data = paper_trial("paper3", 0).to_dict()
+    for key in change:
+        data[key] = f"@{key}@"
+    text = json.dumps(data)
+    for key, value in change.items():
+        text = text.replace(f'"@{key}@"', str(value))
+    return text
 
 
 def _write(d: Path, text: str) -> Path:

@@ -131,7 +131,7 @@ class ZenohTransport(Endpoint):
         want = frozenset(range(self.n_robots))
         if not await self._wait_for(lambda: self.alive() == want and self.field_alive, timeout):
             raise SwarmIncomplete(
-                f"robot {self.robot_id}: gave up after {timeout:g} s waiting for "
+                f"robot {self.robot_id}: gave up waiting for "
                 f"{missing_parts(want - self.alive(), not self.field_alive)} of run "
                 f"{self.run!r} (are they started, with the same --run, and is a --connect "
                 f"endpoint reachable?)"
