@@ -117,6 +117,13 @@ def build_parser(backend=None) -> argparse.ArgumentParser:
         help="how long to wait for every robot and the field to appear (default 30)",
     )
     p.add_argument("--quiet", action="store_true", help="no log lines on stderr")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="check every option (scenario, policy, settings, network) and exit, without "
+        "joining: 0 if the robot would start, 2 with the reason (deploy/local.sh runs this "
+        "first)",
+    )
     return p
 
 
@@ -130,6 +137,8 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
     loss = make_loss(args)
     spec = RobotSpec(args.id, n, scenario.map, loss, join_timeout=args.start_timeout)
     transport = backend.open_transport(args, spec)
+    if args.check:
+        return 0
     log = (
         (lambda *a: None)
         if args.quiet

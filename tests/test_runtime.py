@@ -385,3 +385,29 @@ def test_a_dead_field_ends_the_run_with_a_message() -> None:
         assert "field did not answer" in err and "Traceback" not in err
     finally:
         stop(agent, field)
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["-p", "beta=nan"], "beta must be a finite number"),
+        (["--loss", "2"], "loss probability"),
+        (["--policy", "nope"], "invalid choice"),
+        (["--run", "a/b"], "run name"),
+        (["--port", "0"], "--port"),
+    ],
+)
+def test_local_sh_refuses_bad_input_at_once(tmp_path, argv, says) -> None:
+    """Checked before any process starts: one line, exit 2, in seconds, nothing left."""
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        ["bash", str(LOCAL_SH), *argv, "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert says in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert time.monotonic() - t0 < 10
+    assert not (tmp_path / "o" / "logs").exists() or not any((tmp_path / "o" / "logs").iterdir())
