@@ -1,8 +1,15 @@
 #!/usr/bin/env bash
 # Run a whole DIAS swarm on this machine over Zenoh on loopback: one field, one
 # recorder and one process per robot. Waits for the run to end, scores it from
-# the recording alone (dias-report), prints the result, and stops every process
-# it started, on success, failure or Ctrl-C.  Every run gets a fresh CA and one
+# the recording alone (dias-report), even when robots were lost (result.json
+# lists them under robots_lost), prints the result, and stops every process it
+# started, on success, failure or Ctrl-C.
+#
+# Exit status: 0 the run was scored (result.json written; lost robots are listed)
+#              1 it could not be: every robot was lost, or the recording is
+#                incomplete (the recorder died)
+#              2 bad input (checked before anything starts)
+#              130/143 interrupted by SIGINT/SIGTERM  Every run gets a fresh CA and one
 # certificate per process (dias-certs), so the sessions use mutual TLS and the
 # access rules of docs/security.md; --insecure runs on plain TCP instead.
 set -uo pipefail
@@ -30,6 +37,9 @@ output:                  --out DIR   (default runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
                          --start-timeout SECONDS (default 30)  --quiet
 environment:             DIAS_BIN: folder of the dias-* commands (default: where dias-agent is on PATH)
+
+exit status: 0 scored (lost robots are listed in result.json), 1 every robot lost or the
+             recording incomplete, 2 bad input, 130/143 interrupted
 
 example: deploy/local.sh --set paper3 --trial 7 --seed 1 --out runs/zenoh-t7
 USAGE
@@ -155,19 +165,29 @@ for ((i = 0; i < N; i++)); do
   PIDS+=($!)
 done
 
-FAILED=0
+FINISHED=()
 for ((i = 0; i < N; i++)); do
-  if ! wait "${AGENTS[$i]}"; then
-    FAILED=1
-    echo "local.sh: robot $i failed: $(tail -n 1 "$OUT/logs/agent-$i.log")" >&2
+  if wait "${AGENTS[$i]}"; then
+    FINISHED+=("$i")
+  else
+    echo "local.sh: robot $i was lost: $(tail -n 1 "$OUT/logs/agent-$i.log")" >&2
   fi
 done
 # the recorder exits by itself once every robot has left; give it a moment
 for _ in $(seq 50); do kill -0 $RECORDER 2>/dev/null || break; sleep 0.1; done
-cleanup
+cleanup  # a recorder still lingering finishes its file on SIGTERM and exits 0
+wait $RECORDER 2>/dev/null
+REC_STATUS=$?
 wait 2>/dev/null
-[ $FAILED = 0 ] || exit 1
+if [ $REC_STATUS != 0 ]; then
+  echo "local.sh: error: recording incomplete: the recorder exited with status $REC_STATUS" \
+    "($(tail -n 1 "$OUT/logs/recorder.log" 2>/dev/null))" >&2
+  exit 1
+fi
+[ ${#FINISHED[@]} -gt 0 ] || { echo "local.sh: error: every robot was lost" >&2; exit 1; }
 
-REPORT=(--out "$OUT")
+# Scored from the recording alone, whoever was lost; the report fails (exit 1, "recording
+# incomplete") if a robot that finished left no finish event in it (the recorder died).
+REPORT=(--out "$OUT" --finished "$(IFS=,; echo "${FINISHED[*]}")")
 [ $QUIET = 1 ] && REPORT+=(--quiet)
 "$BIN/dias-report" "$OUT/run.mcap" "${REPORT[@]}"

@@ -127,6 +127,11 @@ class RunLog:
             "targets": targets,
             "decision_ms_median": float(np.median(flat_ms)) if flat_ms else 0.0,
             "traffic": {str(r): self.traffic[r] for r in robots if r in self.traffic},
+            "robots_lost": [
+                {"robot": r, "at": len(trajectories[r]) - 1}
+                for r in robots
+                if r not in self.traffic
+            ],
             "timing": {"decision_ms": decision_ms},
         }
 

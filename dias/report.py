@@ -51,6 +51,10 @@ class ReportError(Exception):
     """Bad input; the message is the one line we print."""
 
 
+class IncompleteRecording(RuntimeError):
+    """A robot known to have finished left no finish event: the recorder missed the end."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog=PROG,
@@ -64,6 +68,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         metavar="DIR",
         help="directory for result.json and run.png (default: the recording's folder)",
+    )
+    p.add_argument(
+        "--finished",
+        type=_ids,
+        default=frozenset(),
+        metavar="IDS",
+        help="robots known to have finished (e.g. 0,2; deploy/local.sh passes them): if one "
+        "has no finish event in the recording, the recording is incomplete (exit 1)",
     )
     p.add_argument("--no-figure", action="store_true", help="do not draw run.png")
     p.add_argument("--quiet", action="store_true", help="no notes on stderr")
@@ -242,9 +254,25 @@ def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
     return result, log
 
 
+def _ids(text: str) -> frozenset[int]:
+    """``"0,2"`` -> {0, 2}; argparse turns a ValueError into a one-line error."""
+    ids = [int(x) for x in text.split(",") if x.strip()]
+    if any(not 0 <= i < 10_000 for i in ids):
+        raise ValueError(text)
+    return frozenset(ids)
+
+
 def report(args: argparse.Namespace) -> str:
     """Read, score, write; returns the summary line."""
     rec = load_recording(args.recording)
+    finished = {m.sender for m in rec.messages if m.kind == RUN and m.body["event"] == "finish"}
+    missing = sorted(args.finished - finished)
+    if missing:
+        raise IncompleteRecording(
+            f"recording incomplete: robot{'s' if len(missing) > 1 else ''} "
+            f"{', '.join(map(str, missing))} finished, but {args.recording} has no finish "
+            "event of it (did the recorder die?)"
+        )
     out = make_out_dir(args.out if args.out is not None else args.recording.parent)
     if not args.quiet:
         for note in rec.notes:
@@ -255,6 +283,11 @@ def report(args: argparse.Namespace) -> str:
     except OSError as e:
         raise ReportError(f"--out {out}: cannot write ({e.strerror or e})") from None
     line = summary(result, rec.scenario, written)
+    if result["robots_lost"]:
+        lost = ", ".join(
+            f"robot {x['robot']} at iteration {x['at']}" for x in result["robots_lost"]
+        )
+        line += f"; lost {lost}"
     if rec.skipped:
         total = sum(rec.skipped.values())
         why = ", ".join(f"{k} {v}" for k, v in sorted(rec.skipped.items()))
@@ -264,7 +297,14 @@ def report(args: argparse.Namespace) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``dias-report``; returns the exit status."""
-    return run_tool(PROG, build_parser(), argv, report, bad_input=(ReportError,))
+    return run_tool(
+        PROG,
+        build_parser(),
+        argv,
+        report,
+        bad_input=(ReportError,),
+        failures=(IncompleteRecording,),
+    )
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+import zenoh
 
 from agent.settings import Settings
 from dias.sim import simulate
@@ -25,6 +26,7 @@ from fieldsim import paper_trial
 from swarm.codec import decode
 from swarm.mcaplog import read_mcap
 from swarm.messages import run_event_info
+from swarm.zsession import make_config
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
@@ -300,10 +302,6 @@ def test_third_party_client_watches_the_swarm(tmp_path) -> None:
 
 def wait_for_requests(seed: str, run: str, n: int, seconds: float = 60) -> None:
     """Until the field has answered ``n`` requests (asked through its JSON info queryable)."""
-    import zenoh
-
-    from swarm.zsession import make_config
-
     session = zenoh.open(make_config(connect=[seed]))
     try:
         deadline = time.monotonic() + seconds
@@ -385,29 +383,3 @@ def test_a_dead_field_ends_the_run_with_a_message() -> None:
         assert "field did not answer" in err and "Traceback" not in err
     finally:
         stop(agent, field)
-
-
-@pytest.mark.parametrize(
-    "argv, says",
-    [
-        (["-p", "beta=nan"], "beta must be a finite number"),
-        (["--loss", "2"], "loss probability"),
-        (["--policy", "nope"], "invalid choice"),
-        (["--run", "a/b"], "run name"),
-        (["--port", "0"], "--port"),
-    ],
-)
-def test_local_sh_refuses_bad_input_at_once(tmp_path, argv, says) -> None:
-    """Checked before any process starts: one line, exit 2, in seconds, nothing left."""
-    t0 = time.monotonic()
-    proc = subprocess.run(
-        ["bash", str(LOCAL_SH), *argv, "--out", str(tmp_path / "o")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=ENV,
-    )
-    assert proc.returncode == 2, proc.stderr
-    assert says in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
-    assert time.monotonic() - t0 < 10
-    assert not (tmp_path / "o" / "logs").exists() or not any((tmp_path / "o" / "logs").iterdir())

@@ -1,0 +1,126 @@
+"""deploy/local.sh as a launcher: bad input refused at once, lost robots listed, a dead
+recorder failing the run; real processes on loopback."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+from test_runtime import ENV, LOCAL_SH, free_ports
+
+from swarm.codec import decode
+from swarm.zsession import make_config
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["-p", "beta=nan"], "beta must be a finite number"),
+        (["--loss", "2"], "loss probability"),
+        (["--policy", "nope"], "invalid choice"),
+        (["--run", "a/b"], "run name"),
+        (["--port", "0"], "--port"),
+    ],
+)
+def test_local_sh_refuses_bad_input_at_once(tmp_path, argv, says) -> None:
+    """Checked before any process starts: one line, exit 2, in seconds, nothing left."""
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        ["bash", str(LOCAL_SH), *argv, "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert says in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert time.monotonic() - t0 < 10
+    assert not (tmp_path / "o" / "logs").exists() or not any((tmp_path / "o" / "logs").iterdir())
+
+
+def _local_until(tmp_path: Path, run: str, key: str, t: int) -> tuple[subprocess.Popen, Path]:
+    """local.sh (insecure, so this test's session can watch) running paper3 trial 0, returned
+    once some message on ``key`` reached iteration ``t``."""
+    (port,) = free_ports(1)
+    out = tmp_path / run
+    proc = subprocess.Popen(
+        [
+            "bash",
+            str(LOCAL_SH),
+            "--set",
+            "paper3",
+            "--trial",
+            "0",
+            "--run",
+            run,
+            "--port",
+            str(port),
+            "--insecure",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    assert proc.stderr is not None
+    for line in proc.stderr:  # the field and the recorder are up; robots start now
+        if "field on" in line:
+            break
+    reached = threading.Event()
+
+    def on_sample(sample) -> None:
+        with contextlib.suppress(Exception):
+            if decode(sample.payload.to_bytes()).t >= t:
+                reached.set()
+
+    session = zenoh.open(make_config(connect=[f"tcp/127.0.0.1:{port}"]))
+    try:
+        session.declare_subscriber(key, on_sample)
+        assert reached.wait(60), "the run did not reach the iteration"
+    finally:
+        session.close()
+    return proc, out
+
+
+def _pid_of(pattern: str) -> int:
+    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True).stdout
+    pids = [int(p) for p in found.split()]
+    assert len(pids) == 1, (pattern, pids)
+    return pids[0]
+
+
+def test_a_robot_killed_at_iteration_10_is_listed_and_the_others_find_every_source(
+    tmp_path,
+) -> None:
+    proc, out = _local_until(tmp_path, "killed", "dias/killed/robot/1/estimate", 10)
+    os.kill(_pid_of("dias-agent --id 1 --run killed"), signal.SIGKILL)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    result = json.loads((out / "result.json").read_text())
+    assert result["all_found"]
+    lost = result["robots_lost"]
+    assert [x["robot"] for x in lost] == [1] and 10 <= lost[0]["at"] <= 40, lost
+    assert "robot 1 was lost" in err
+    assert (
+        subprocess.run(["pgrep", "-f", "--", "--run killed"], capture_output=True).returncode == 1
+    )
+
+
+def test_a_recorder_killed_mid_run_fails_the_run_loudly(tmp_path) -> None:
+    proc, out = _local_until(tmp_path, "norec", "dias/norec/robot/0/estimate", 10)
+    os.kill(_pid_of("dias-recorder --run norec"), signal.SIGKILL)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 1, err
+    assert "recording incomplete" in err
+    assert not (out / "result.json").exists()
+    assert subprocess.run(["pgrep", "-f", "--", "--run norec"], capture_output=True).returncode == 1
