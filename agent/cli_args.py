@@ -120,7 +120,7 @@ def make_settings(
 
 
 def add_loss_arguments(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
-    """--loss and --loss-seed: seeded loss of gossip messages, the same in both bodies."""
+    """--loss and its companions: seeded message loss, the same in both bodies."""
     g = p.add_argument_group("robustness")
     g.add_argument(
         "--loss",
@@ -130,15 +130,55 @@ def add_loss_arguments(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         help="drop each received gossip (consensus) message with probability P, decided by a "
         "seeded hash of (sender, receiver, iteration, round) (default 0)",
     )
-    g.add_argument("--loss-seed", type=int, default=0, metavar="S", help="seed of --loss")
+    g.add_argument("--loss-seed", type=int, default=0, metavar="S", help="seed of the loss rules")
+    g.add_argument(
+        "--loss-kinds",
+        default="consensus",
+        metavar="K,K",
+        help="the message kinds the loss rules apply to (default consensus; any of "
+        f"{', '.join(LOSSY_KINDS)})",
+    )
+    g.add_argument(
+        "--loss-burst",
+        metavar="ENTER,LEAVE",
+        help="bursty Gilbert-Elliott loss: each link turns bad with probability ENTER per "
+        "iteration and good again with LEAVE; in a burst everything is lost",
+    )
+    g.add_argument(
+        "--loss-outage",
+        metavar="A,B,T0,T1",
+        help="the link between robots A and B is down for iterations T0 <= t < T1",
+    )
     return g
 
 
-def make_loss(args: argparse.Namespace) -> LossModel:
+LOSSY_KINDS = ("consensus", "state", "samples", "sources")
+
+
+def _numbers(text: str | None, kind: type, name: str) -> tuple | None:
+    if text is None:
+        return None
     try:
-        return LossModel(p=args.loss, seed=args.loss_seed)
+        return tuple(kind(x) for x in text.split(","))
+    except ValueError:
+        raise UsageError(f"{name}: {text!r} is not a list of {kind.__name__}s") from None
+
+
+def make_loss(args: argparse.Namespace) -> LossModel:
+    kinds = frozenset(k.strip() for k in args.loss_kinds.split(",") if k.strip())
+    unknown = sorted(kinds - set(LOSSY_KINDS))
+    if unknown or not kinds:
+        raise UsageError(f"--loss-kinds: must be some of {', '.join(LOSSY_KINDS)}, got {unknown}")
+    try:
+        return LossModel(
+            p=args.loss,
+            seed=args.loss_seed,
+            kinds=kinds,
+            burst=_numbers(args.loss_burst, float, "--loss-burst"),
+            outage=_numbers(args.loss_outage, int, "--loss-outage"),
+        )
     except ValueError as e:
-        raise UsageError(f"--loss/--loss-seed: {e}") from None
+        raise UsageError(f"--loss: {e}") from None
 
 
 SETTING_NAMES = setting_names()

@@ -82,6 +82,9 @@ class Endpoint:
             # a robot never hears itself: a message in its name is someone else's
             self.stats.forged += 1
             return
+        if self.inbox.is_ahead(msg.t):  # before the loss rule, which may follow a chain to t
+            self.stats.out_of_window += 1
+            return
         if self.loss.keep(msg.sender, self.robot_id, msg.kind, msg.t, msg.r):
             self.inbox.put(msg)
         else:

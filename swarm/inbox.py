@@ -66,6 +66,11 @@ class Inbox:
     def _is_stale(self, t: int) -> bool:
         return self._latest_t is not None and t < self._latest_t - self.window
 
+    def is_ahead(self, t: int) -> bool:
+        """Whether iteration t is past the window (a transport checks this before spending
+        anything else on the message)."""
+        return self._is_ahead(t)
+
     def _is_ahead(self, t: int) -> bool:
         # Before its first collect a robot is at iteration 0, and so is every peer.
         return t > (self._latest_t or 0) + self.ahead
