@@ -178,7 +178,10 @@ def make_loss(args: argparse.Namespace) -> LossModel:
             outage=_numbers(args.loss_outage, int, "--loss-outage"),
         )
     except ValueError as e:
-        raise UsageError(f"--loss: {e}") from None
+        option = next(
+            (f"--loss-{w}" for w in ("seed", "burst", "outage") if str(e).startswith(w)), "--loss"
+        )
+        raise UsageError(f"{option}: {e}") from None
 
 
 SETTING_NAMES = setting_names()
