@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from test_runtime import ENV, LOCAL_SH, free_ports
+from test_runtime import ENV, LOCAL_SH, free_ports, local_cmd
 
 from swarm.codec import decode
 from swarm.zsession import make_config
@@ -52,13 +52,7 @@ def _local_until(tmp_path: Path, run: str, key: str, t: int) -> tuple[subprocess
     (port,) = free_ports(1)
     out = tmp_path / run
     proc = subprocess.Popen(
-        [
-            "bash",
-            str(LOCAL_SH),
-            "--set",
-            "paper3",
-            "--trial",
-            "0",
+        local_cmd(
             "--run",
             run,
             "--port",
@@ -66,7 +60,7 @@ def _local_until(tmp_path: Path, run: str, key: str, t: int) -> tuple[subprocess
             "--insecure",
             "--out",
             str(out),
-        ],
+        ),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

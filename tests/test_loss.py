@@ -8,7 +8,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from test_runtime import ENV, LOCAL_SH
+from test_runtime import ENV, local_cmd
 
 from dias.sim import simulate
 from fieldsim import paper_trial
@@ -98,20 +98,14 @@ def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
         "0,2,3,12",
     ]
     proc = subprocess.run(
-        [
-            "bash",
-            str(LOCAL_SH),
-            "--set",
-            "paper3",
-            "--trial",
-            "0",
+        local_cmd(
             "--max-iters",
             "60",
             *loss_args,
             "--out",
             str(tmp_path),
             "--quiet",
-        ],
+        ),
         capture_output=True,
         text=True,
         timeout=300,

@@ -34,6 +34,11 @@ LOCAL_SH = ROOT / "deploy" / "local.sh"
 ENV = {**os.environ, "DIAS_BIN": str(BIN), "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
 
 
+def local_cmd(*args: str) -> list[str]:
+    """deploy/local.sh on paper3 trial 0 with ``args``."""
+    return ["bash", str(LOCAL_SH), "--set", "paper3", "--trial", "0", *args]
+
+
 def free_ports(n: int) -> list[int]:
     socks = [socket.socket() for _ in range(n)]
     for s in socks:
