@@ -34,7 +34,9 @@ VALUES = st.one_of(
     st.integers(min_value=-(10**30), max_value=10**30).map(str),
     st.text(max_size=12),
 )
-QUICK = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+QUICK = settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 @QUICK

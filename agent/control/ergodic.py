@@ -100,7 +100,11 @@ class ErgodicController:
             # rho <- rho + dt (dl/dx + A_c^T rho), A_c = [[0, gain I], [0, 0]]
             grad = np.concatenate([edx[h] + bdx[h], gain * rho[:2]])
             rho = rho + dt * grad
-            u = -rho[2:] / s.r
+            with np.errstate(over="ignore"):
+                u = -rho[2:] / s.r
+            if not np.isfinite(u).all():  # a tiny r (1e-320): the bound, in rho's direction
+                push = -rho[2:]
+                u = push * (self.dynamics.u_max / max(float(np.hypot(*push)), 1e-300))
             norm = float(np.hypot(u[0], u[1]))
             if norm > self.dynamics.u_max:
                 u = u * (self.dynamics.u_max / norm)
