@@ -161,11 +161,17 @@ def non_negative(owner: str, **values: Any) -> None:
             raise ValueError(f"{owner}: {name} must be >= 0, got {value!r}")
 
 
-def whole(owner: str, minimum: int, **values: Any) -> None:
-    """Each value is an integer >= ``minimum``."""
+WHOLE_MAX = 100_000
+"""No integer tunable needs more; a bound on each keeps a typo from running for ever."""
+
+
+def whole(owner: str, minimum: int, maximum: int = WHOLE_MAX, **values: Any) -> None:
+    """Each value is an integer in ``minimum..maximum``."""
     for name, value in values.items():
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}")
+        if value > maximum:
+            raise ValueError(f"{owner}: {name} must be at most {maximum}, got {value!r}")
 
 
 def one_of(owner: str, name: str, value: Any, allowed: Iterable[str]) -> None:

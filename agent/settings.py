@@ -62,13 +62,8 @@ class Settings:
         one_of("settings", "found_rule", self.found_rule, FOUND_RULES)
         one_of("settings", "consensus_weights", self.consensus_weights, WEIGHTINGS)
         one_of("settings", "neighbours", self.neighbours, NEIGHBOURS)
-        whole("settings", 0, consensus_rounds=self.consensus_rounds)
-        if self.consensus_rounds > MAX_CONSENSUS_ROUNDS:
-            raise ValueError(
-                f"settings: consensus_rounds must be <= {MAX_CONSENSUS_ROUNDS}, "
-                f"got {self.consensus_rounds}"
-            )
-        whole("settings", 3, grid_size=self.grid_size)
+        whole("settings", 0, MAX_CONSENSUS_ROUNDS, consensus_rounds=self.consensus_rounds)
+        whole("settings", 3, 400, grid_size=self.grid_size)
         positive("settings", timeout=self.timeout)
         one_of("settings", "stop", self.stop, STOPS)
         non_negative("settings", stop_beta=self.stop_beta, stop_radius=self.stop_radius)

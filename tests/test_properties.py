@@ -7,6 +7,7 @@ line; what it accepts then works.
 from __future__ import annotations
 
 import json
+import os
 
 import msgpack
 from hypothesis import HealthCheck, given, settings
@@ -34,9 +35,16 @@ VALUES = st.one_of(
     st.integers(min_value=-(10**30), max_value=10**30).map(str),
     st.text(max_size=12),
 )
+EXAMPLES = int(os.environ.get("DIAS_HYPOTHESIS_EXAMPLES", "60"))
 QUICK = settings(
-    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=EXAMPLES == 60,  # the default run draws the same examples every time
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
 )
+"""``DIAS_HYPOTHESIS_EXAMPLES=1000 pytest tests/test_properties.py`` searches further, with
+fresh random examples."""
 
 
 @QUICK

@@ -41,7 +41,7 @@ class ErgodicSettings:
     barrier_margin: float = 0.01
 
     def __post_init__(self) -> None:
-        whole("ergodic", 1, horizon=self.horizon)
+        whole("ergodic", 1, 200, horizon=self.horizon)
         positive("ergodic", r=self.r)
         non_negative("ergodic", barrier_weight=self.barrier_weight)
         if not 0 <= self.barrier_margin < 0.5:

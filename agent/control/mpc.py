@@ -32,7 +32,7 @@ class MpcSettings:
     r: float = 0.01
 
     def __post_init__(self) -> None:
-        whole("mpc", 1, horizon=self.horizon)
+        whole("mpc", 1, 100, horizon=self.horizon)
         positive("mpc", r=self.r)
 
 

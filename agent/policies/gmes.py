@@ -45,8 +45,8 @@ class GmesSettings:
     local: int = 300  # samples nearest x* and the starts that the batch search conditions on
 
     def __post_init__(self) -> None:
-        whole("gmes search", 1, candidates=self.candidates, local=self.local)
-        whole("gmes search", 0, steps=self.steps)
+        whole("gmes search", 1, 10_000, candidates=self.candidates, local=self.local)
+        whole("gmes search", 0, 10_000, steps=self.steps)
         non_negative("gmes search", spread=self.spread, lr=self.lr)
         positive("gmes search", noise=self.noise)
 
