@@ -69,8 +69,7 @@ class GPSettings:
         positive("gp", length_scale=self.length_scale, signal_variance=self.signal_variance)
         positive("gp", noise_variance=self.noise_variance)
         non_negative("gp", jitter=self.jitter)
-        whole("gp", 1, 1000, max_iter=self.max_iter)
-        whole("gp", 1, restart_every=self.restart_every)
+        whole("gp", 1, max_iter=self.max_iter, restart_every=self.restart_every)
         whole("gp", 0, max_samples=self.max_samples)
         whole("gp", 0, 20, random_restarts=self.random_restarts)
         for name in ("length_scale_bounds", "signal_variance_bounds", "noise_variance_bounds"):

@@ -45,8 +45,9 @@ class GmesSettings:
     local: int = 300  # samples nearest x* and the starts that the batch search conditions on
 
     def __post_init__(self) -> None:
-        whole("gmes search", 1, 10_000, candidates=self.candidates, local=self.local)
-        whole("gmes search", 0, 10_000, steps=self.steps)
+        # up to 10^7 samples: the tests condition on a million to check the batch's limit
+        whole("gmes search", 1, 10**7, candidates=self.candidates, local=self.local)
+        whole("gmes search", 0, 10**7, steps=self.steps)
         non_negative("gmes search", spread=self.spread, lr=self.lr)
         positive("gmes search", noise=self.noise)
 
