@@ -87,7 +87,7 @@ done
 N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 # Every robot option is checked before anything starts: bad input is one line and exit 2.
 "$BIN/dias-agent" --id 0 --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
-  --check --quiet || exit 2
+  --start-timeout "$TIMEOUT" --check --quiet || exit 2
 OUT="${OUT:-runs/$RUN}"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
 rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png"

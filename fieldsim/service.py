@@ -66,6 +66,8 @@ class FieldService:
     """Request handler over a :class:`GroundTruth`."""
 
     def __init__(self, scenario: Scenario, seed: int, max_step: float = MAX_STEP) -> None:
+        if isinstance(max_step, bool) or not (0 < max_step < math.inf):
+            raise ValueError(f"--max-step must be a number > 0, got {max_step}")
         self.truth = GroundTruth(scenario, seed)
         side = max(hi - lo for lo, hi in scenario.map)
         self.whereabouts = Whereabouts(scenario.robot_starts, max_step * side, 1e-9 * side)

@@ -186,8 +186,7 @@ async def serve(args: argparse.Namespace) -> int:
     if args.found_radius is not None:
         scenario = scenario.with_found_radius(args.found_radius)
     keys.check_run_name(args.run)
-    if not (0 < args.max_step < float("inf")):
-        raise ValueError(f"--max-step must be a number > 0, got {args.max_step}")
+    service = FieldService(scenario, args.seed, args.max_step)  # checks --max-step first
     config = config_from_args(args, pki.FIELD_IDENTITY)
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -195,7 +194,7 @@ async def serve(args: argparse.Namespace) -> int:
         loop.add_signal_handler(sig, stop.set)
     session = await asyncio.to_thread(open_session, config)
     warn_if_insecure(args, pki.FIELD_IDENTITY)
-    server = FieldServer(session, args.run, FieldService(scenario, args.seed, args.max_step))
+    server = FieldServer(session, args.run, service)
     seen: set[int] = set()
     alive: set[int] = set()
 

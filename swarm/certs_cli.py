@@ -55,6 +55,7 @@ def make(args: argparse.Namespace) -> str:
     if not (math.isfinite(args.days) and 0 < args.days <= 3650):
         raise UsageError(f"--days must be in (0, 3650], got {args.days}")
     hosts = args.host or ["127.0.0.1", "localhost"]
+    pki.check_hosts(hosts)  # before anything is written
     if args.robots is not None:
         if not 1 <= args.robots <= 1000:
             raise UsageError(f"--robots must be in 1..1000, got {args.robots}")

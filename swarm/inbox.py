@@ -68,17 +68,14 @@ class Inbox:
 
     def is_ahead(self, t: int) -> bool:
         """Whether iteration t is past the window (a transport checks this before spending
-        anything else on the message)."""
-        return self._is_ahead(t)
-
-    def _is_ahead(self, t: int) -> bool:
-        # Before its first collect a robot is at iteration 0, and so is every peer.
+        anything else on the message).  Before its first collect a robot is at iteration 0,
+        and so is every peer."""
         return t > (self._latest_t or 0) + self.ahead
 
     def _slot(self, key: Key, sender: int) -> dict[int, Message | _Lost] | None:
         """Bucket to store into, or None (counted) if the entry is a duplicate, too late or
         too far ahead."""
-        if self._is_ahead(key[1]):
+        if self.is_ahead(key[1]):
             self.stats.out_of_window += 1
             return None
         bucket = self._buckets.get(key)

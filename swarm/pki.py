@@ -60,12 +60,21 @@ def _name(common_name: str) -> x509.Name:
     return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, common_name)])
 
 
+_HOSTNAME = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9-]{0,62})(\.[A-Za-z0-9]([A-Za-z0-9-]{0,62}))*$")
+
+
 def _san(hosts: Iterable[str]) -> x509.SubjectAlternativeName:
+    """The certificate's addresses: IP addresses, or ASCII host names (CertificateError
+    for anything else, e.g. an empty or non-ASCII name)."""
     names: list[x509.GeneralName] = []
     for h in hosts:
         try:
             names.append(x509.IPAddress(ipaddress.ip_address(h)))
         except ValueError:
+            if len(h) > 253 or not _HOSTNAME.match(h):
+                raise CertificateError(
+                    f"host {h!r:.80} is neither an IP address nor an ASCII host name"
+                ) from None
             names.append(x509.DNSName(h))
     return x509.SubjectAlternativeName(names)
 
@@ -85,6 +94,11 @@ def _builder(
         .not_valid_before(now - datetime.timedelta(minutes=5))
         .not_valid_after(now + datetime.timedelta(days=days))
     )
+
+
+def check_hosts(hosts: Sequence[str]) -> None:
+    """CertificateError unless every host is an IP address or an ASCII host name."""
+    _san(hosts)
 
 
 def _write_key(path: Path, key: ed25519.Ed25519PrivateKey) -> None:

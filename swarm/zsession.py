@@ -1,10 +1,10 @@
 """Opening and closing Zenoh sessions the same way in every process of a run.
 
 zenoh-python 1.x has no asyncio API: callbacks run on Zenoh's own threads.
-:func:`to_loop` (samples) and :func:`alive_to_loop` (liveliness changes) are
-the bridges used everywhere: they copy what the sample says out and hand it to
-the event loop with ``call_soon_threadsafe``, so nothing runs on Zenoh's
-thread and nothing calls Zenoh from a callback.
+:class:`Intake` (samples, bounded) and :func:`alive_to_loop` (liveliness
+changes) are the bridges used everywhere: they copy what the sample says out
+and hand it to the event loop with ``call_soon_threadsafe``, so nothing runs on
+Zenoh's thread and nothing calls Zenoh from a callback.
 """
 
 from __future__ import annotations
@@ -107,15 +107,6 @@ def call_on_loop(loop: asyncio.AbstractEventLoop, handle: Callable[..., Any], *a
     process is shutting down)."""
     with contextlib.suppress(RuntimeError):
         loop.call_soon_threadsafe(handle, *args)
-
-
-def to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bytes], Any]):
-    """A Zenoh sample callback that forwards (key, payload bytes) to ``handle`` on ``loop``."""
-
-    def callback(sample: zenoh.Sample) -> None:
-        call_on_loop(loop, handle, str(sample.key_expr), sample.payload.to_bytes())
-
-    return callback
 
 
 class Intake:

@@ -40,12 +40,15 @@ def test_a_run_gets_one_ca_signed_certificate_per_identity(tmp_path: Path) -> No
         (["--robots", "2", "--days", "nan"], "--days"),
         (["--issue", "robot-x"], "must be robot-<i>"),
         (["--issue", "robot-1"], "no usable CA"),
+        (["--robots", "1", "--host", "ä.."], "neither an IP address nor an ASCII host name"),
+        (["--robots", "1", "--host", ""], "neither an IP address"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys, argv, says) -> None:
     assert certs_main([str(tmp_path / "c"), *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("dias-certs: error: ") and says in err and err.count("\n") == 1
+    assert not (tmp_path / "c" / "ca.pem").exists()  # checked before anything is written
 
 
 def test_certs_need_tls_endpoints_and_a_complete_folder(tmp_path: Path) -> None:

@@ -28,6 +28,7 @@ from swarm.zsession import make_config
         (["--policy", "nope"], "invalid choice"),
         (["--run", "a/b"], "run name"),
         (["--port", "0"], "--port"),
+        (["--start-timeout", "nan"], "--start-timeout"),
     ],
 )
 def test_local_sh_refuses_bad_input_at_once(tmp_path, argv, says) -> None:
