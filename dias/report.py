@@ -91,6 +91,7 @@ class Recording:
     messages: list[Message]
     kinds: Counter[str]
     skipped: Counter[str]  # reason -> messages not scored
+    finished: frozenset[int]  # robots whose finish event was scored
     wall_s: float | None
     notes: list[str] = field(default_factory=list)
 
@@ -191,6 +192,7 @@ def load_recording(path: Path) -> Recording:
         messages=messages,
         kinds=kinds,
         skipped=+skipped,
+        finished=frozenset(finished),
         wall_s=wall_s,
         notes=notes,
     )
@@ -265,8 +267,7 @@ def _ids(text: str) -> frozenset[int]:
 def report(args: argparse.Namespace) -> str:
     """Read, score, write; returns the summary line."""
     rec = load_recording(args.recording)
-    finished = {m.sender for m in rec.messages if m.kind == RUN and m.body["event"] == "finish"}
-    missing = sorted(args.finished - finished)
+    missing = sorted(args.finished - rec.finished)
     if missing:
         raise IncompleteRecording(
             f"recording incomplete: robot{'s' if len(missing) > 1 else ''} "
