@@ -100,7 +100,7 @@ class Brain:
         self.clock = _Clock()
         self.decision_ms: list[float] = []
         self.mode = "warmup"
-        self._asked_status: list[int] | None = None
+        self._asked_status: tuple[list[int], frozenset[int]] | None = None
         self._all_done = False
         self.view = _View(self)
         policy.attach(self.view)
@@ -136,7 +136,7 @@ class Brain:
             self.policy.after_move(self.view, t, decision)
         await self.identify_sources(t, decision)
         self.decision_ms.append(1e3 * self.clock.elapsed)
-        await self.report(t, decision)
+        await self.report(t, decision, averaged)
         return await self.finished(t)
 
     # -- the phases --------------------------------------------------------------
@@ -192,32 +192,30 @@ class Brain:
     async def hand_off_samples(self, t: int) -> None:
         """Send each own sample lying in a peer's cell to that peer, once; take theirs.
 
-        A policy with ``share_samples = "all"`` (a centralised baseline) instead gets
-        every own sample sent to every peer, once, so all robots hold the same data.
+        Every live peer gets one message per iteration, empty when nothing is due: a peer
+        whose state message we lost expects ours as usual, and would otherwise wait out
+        its deadline for a message that is never sent.  A policy with
+        ``share_samples = "all"`` (a centralised baseline) instead gets every own sample
+        sent to every peer, once, so all robots hold the same data.
         """
-        peers = sorted(set(self.positions) - {self.id})
+        peers = sorted(self.transport.alive() - {self.id})
         if not peers:
             return
+        own = np.array(self.samples.own)
         if self.shares_all:
-            outgoing = {}
-            for j in peers:
-                sent = self.samples.sent.setdefault(j, set())
-                outgoing[j] = [i for i in self.samples.own if i not in sent]
-                sent.update(outgoing[j])
-            await self._exchange_samples(t, peers, outgoing)
-            return
-        with self.clock:
-            ids = sorted(self.positions)
-            pos = np.array([self.positions[i] for i in ids])
-            own = np.array(self.samples.own)
-            pts = self.samples.X[own]
-            owner = np.array(ids)[np.argmin(((pts[:, None, :] - pos[None]) ** 2).sum(-1), axis=1)]
-            outgoing = {}
-            for j in peers:
-                sent = self.samples.sent.setdefault(j, set())
-                idx = [int(i) for i in own[owner == j] if int(i) not in sent]
-                sent.update(idx)
-                outgoing[j] = idx
+            due = {j: own for j in peers}
+        else:
+            with self.clock:
+                ids = sorted(self.positions)
+                pos = np.array([self.positions[i] for i in ids])
+                pts = self.samples.X[own]
+                owner = np.array(ids)[np.argmin(((pts[:, None, :] - pos[None]) ** 2).sum(-1), 1)]
+                due = {j: own[owner == j] for j in peers}
+        outgoing = {}
+        for j in peers:
+            sent = self.samples.sent.setdefault(j, set())
+            outgoing[j] = [int(i) for i in due[j] if int(i) not in sent]
+            sent.update(outgoing[j])
         await self._exchange_samples(t, peers, outgoing)
 
     async def _exchange_samples(self, t: int, peers: list[int], outgoing: dict) -> None:
@@ -282,7 +280,7 @@ class Brain:
             local,
             self.neighbours,
             rounds,
-            self.settings.timeout,
+            self.settings.gossip_timeout or self.settings.timeout,
             weighting=self.settings.consensus_weights,
         )
 
@@ -333,35 +331,34 @@ class Brain:
             s.stop_beta, s.stop_level, s.stop_radius, s.stop_cover,
         )  # fmt: skip
 
-    async def report(self, t: int, decision: Decision) -> None:
-        """Publish what an observer needs to score and draw the run."""
-        await self.transport.publish(
-            Message(
-                "estimate",
-                self.id,
-                t,
-                body={
-                    "position": tuple(self.position),
-                    "mode": decision.mode,
-                    "target": None if decision.target is None else tuple(decision.target),
-                    "cell": pack_mask(self.cell),
-                    "mean": pack_array(self.mean[self.cell]),
-                    "decision_ms": self.decision_ms[-1],
-                },
-            )
-        )
+    async def report(self, t: int, decision: Decision, averaged: np.ndarray | None) -> None:
+        """Publish what an observer needs to score and draw the run, and the vector gossip
+        left this robot with (so that an observer can measure the consensus disagreement)."""
+        body = {
+            "position": tuple(self.position),
+            "mode": decision.mode,
+            "target": None if decision.target is None else tuple(decision.target),
+            "cell": pack_mask(self.cell),
+            "mean": pack_array(self.mean[self.cell]),
+            "decision_ms": self.decision_ms[-1],
+        }
+        if averaged is not None:
+            body["consensus"] = pack_array(averaged)
+        await self.transport.publish(Message("estimate", self.id, t, body=body))
 
     async def finished(self, t: int) -> bool:
         """With ``stop=self``, whether the swarm agreed that nothing is left.  Otherwise ask
-        the supervisor, but only when the known sources changed: the answer is a function
-        of that set alone, so an unchanged set needs no round trip."""
+        the supervisor whether the swarm has found every source, but only when that may
+        have changed: when this robot's known sources changed, or a peer left (peers leave
+        when told that the run is over, so a robot that lost their last declaration
+        learns it then), so an unchanged picture needs no round trip."""
         if self.settings.stop == "self":
             return self._all_done
-        known = sorted(self.known)
-        if known == self._asked_status:
+        asked = (sorted(self.known), self.transport.alive())
+        if asked == self._asked_status:
             return False
-        body = await self._ask_field("status", t, {"known": known})
-        self._asked_status = known
+        body = await self._ask_field("status", t, {"known": asked[0]})
+        self._asked_status = asked
         return bool(body["all_found"])
 
 

@@ -45,6 +45,9 @@ class Settings:
     found_rule: str = "authors"
     found_radius: float | None = None  # d; None: the scenario's
     timeout: float = 5.0  # how long a robot waits for a peer in one phase, seconds
+    # how long it waits for a neighbour's gossip in one round (None: ``timeout``); over
+    # a lossy link a lost gossip message is never resent, so this bounds what each costs
+    gossip_timeout: float | None = None
     # when the run ends: the supervisor says every source is found (the experiments'
     # stop), or the robots agree that nothing is left (``self``): in every cell, beyond
     # ``stop_radius`` of every declared source, every point is within ``stop_cover`` of a
@@ -72,6 +75,8 @@ class Settings:
             raise ValueError(f"settings: stop_endgame must be in [0, 1], got {self.stop_endgame!r}")
         if self.found_radius is not None:
             positive("settings", found_radius=self.found_radius)
+        if self.gossip_timeout is not None:
+            positive("settings", gossip_timeout=self.gossip_timeout)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -104,7 +104,7 @@ async def run_swarm(
         for i in range(n):
             recorder(start_event(i, inputs))
     started = time.perf_counter()
-    iterations = await _run_all(brains, max_iters)
+    iterations = await _run_all(brains, max_iters, bus.leave)
     for i, brain in enumerate(brains):
         finish = finish_event(i, iterations[i], brain.transport.stats)
         log(finish)
@@ -115,10 +115,19 @@ async def run_swarm(
     return result, log
 
 
-async def _run_all(brains: list[Brain], max_iters: int) -> list[int]:
+async def _run_all(
+    brains: list[Brain], max_iters: int, leave: Callable[[int, int], None]
+) -> list[int]:
     """Run every brain and return each one's iteration count; on the first failure cancel
-    the others and raise it alone."""
-    tasks = [asyncio.create_task(b.run(max_iters)) for b in brains]
+    the others and raise it alone.  A brain done after iteration t leaves the bus
+    (``leave(id, t)``), as a process closing its session leaves Zenoh."""
+
+    async def run(brain: Brain) -> int:
+        iterations = await brain.run(max_iters)
+        leave(brain.id, iterations - 1)
+        return iterations
+
+    tasks = [asyncio.create_task(run(b)) for b in brains]
     done, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
     for task in pending:
         task.cancel()

@@ -6,8 +6,9 @@ This is the only code that holds ground truth.  The in-process swarm calls
 robot gets the same answers, bit for bit, from either.
 
 ``status`` is the experiment supervisor's stop signal: it tells a robot
-whether the sources it knows of are all there are, so every robot stops at
-the same iteration.  A robot uses it only to stop, never to decide.
+whether the swarm has found every source (each one handed out by ``detect``
+to some robot), so every robot stops at the same iteration, also one that
+missed a peer's declaration.  A robot uses it only to stop, never to decide.
 
 The field is the physical world, so it refuses what the world would not allow
 (and counts it, in :attr:`FieldService.refused`):
@@ -104,7 +105,7 @@ class FieldService:
                 else {"id": found[0], "position": found[1]}
             )
         elif msg.kind == "status":
-            reply = {"all_found": self.truth.all_found(body["known"])}
+            reply = {"all_found": self.truth.all_found(sorted(self.issued))}
         else:
             return None
         return Message(f"{msg.kind}_reply", FIELD, msg.t, msg.r, to=msg.sender, body=reply)

@@ -52,6 +52,7 @@ class MemoryBus:
         self.bounds = bounds
         self._observers: list[Observer] = list(observers)
         self._dead: set[int] = set()
+        self._left: dict[int, int] = {}  # robot -> the last iteration it ran
         self._endpoints = [MemoryTransport(self, i, window) for i in range(n_robots)]
 
     def endpoint(self, robot_id: int) -> MemoryTransport:
@@ -67,11 +68,19 @@ class MemoryBus:
     def kill(self, robot_id: int) -> None:
         """Mark a robot dead: its publishes are ignored and nobody waits for it any more."""
         self._dead.add(robot_id)
+        self.leave(robot_id, -1)
+
+    def leave(self, robot_id: int, last_t: int) -> None:
+        """A robot that is done after iteration ``last_t`` leaves: nobody waits for it any
+        more, and it hears nothing of a later iteration (a Zenoh robot has closed its session
+        by then).  What its peers send for ``last_t`` still reaches it, whoever finished
+        first, so its counters do not depend on the order the robots finish in."""
+        self._left[robot_id] = min(last_t, self._left.get(robot_id, last_t))
         for ep in self._endpoints:
             ep.inbox.wake()
 
     def alive(self) -> frozenset[int]:
-        return frozenset(range(self.n_robots)) - self._dead
+        return frozenset(range(self.n_robots)) - set(self._left)
 
     def is_alive(self, robot_id: int) -> bool:
         return robot_id not in self._dead
@@ -85,7 +94,7 @@ class MemoryBus:
             receivers = ()
         key = topic(MEMORY_RUN, msg)
         for dst in receivers:
-            if dst == msg.sender or dst in self._dead:
+            if dst == msg.sender or msg.t > self._left.get(dst, msg.t):
                 continue
             self._endpoints[dst]._receive(key, data)
 

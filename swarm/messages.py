@@ -139,6 +139,7 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
         "cell": FieldSpec("bytes"),
         "mean": FieldSpec("f64bytes"),
         "decision_ms": FieldSpec("float", min=0.0),
+        "consensus": FieldSpec("f64bytes", absent_ok=True),  # the vector after t_c rounds
     },
     MEASURE: {"position": FieldSpec("point")},
     MEASURE_REPLY: {"value": FieldSpec("float")},

@@ -83,15 +83,18 @@ def test_the_rules_round_trip_and_refuse_nonsense() -> None:
 
 
 def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
-    """Independent, bursty and outage loss of gossip together, over Zenoh processes: the
-    same run as dias-sim's, bit for bit.  (Loss of state messages is not in this check: a
-    robot that misses a neighbour's state no longer expects its samples, the neighbour
-    waits out its deadline, and what happens then depends on timing.)"""
+    """Independent, bursty and outage loss of every lossy kind together (gossip, state,
+    samples, sources), over Zenoh processes: the same run as dias-sim's, bit for bit.  No
+    robot waits out a deadline: each sends every live peer its samples message, empty when
+    nothing is due, so a peer that lost our state still gets what it waits for."""
+    kinds = ["consensus", "state", "samples", "sources"]
     loss_args = [
         "--loss",
         "0.2",
         "--loss-seed",
         "5",
+        "--loss-kinds",
+        ",".join(kinds),
         "--loss-burst",
         "0.1,0.5",
         "--loss-outage",
@@ -116,6 +119,7 @@ def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
     loss = LossModel(
         p=0.2,
         seed=5,
+        kinds=frozenset(kinds),
         burst=(0.1, 0.5),
         outage=(0, 2, 3, 12),
     )
@@ -124,8 +128,26 @@ def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
     for key in ("iterations", "trajectories", "modes", "targets", "sources", "wrmse"):
         assert zenoh[key] == sim[key], key
     assert sum(c["lost"] for c in zenoh["traffic"].values()) > 0
+    assert all(c["timeouts"] == 0 for c in zenoh["traffic"].values())
     # the same messages lost (the other counters differ by body: the memory bus hands every
     # robot the observers' estimates too, a Zenoh robot subscribes only to what it reads)
     assert {r: c["lost"] for r, c in zenoh["traffic"].items()} == {
         r: c["lost"] for r, c in sim["traffic"].items()
     }
+
+
+def test_a_robot_that_missed_the_last_declaration_stops_one_iteration_later() -> None:
+    """Sources messages lost at 50%: some robot misses the declaration that completed the
+    search.  The supervisor answers for the whole swarm, and a robot asks again when a peer
+    leaves, so it stops at the next iteration instead of searching on alone; nobody waits
+    out a deadline on the way."""
+    loss = LossModel(p=0.5, seed=3, kinds=frozenset({"consensus", "state", "samples", "sources"}))
+    uneven = 0
+    for trial in range(3):
+        r = simulate(paper_trial("paper3", trial), max_iters=200, loss=loss)
+        lengths = [len(tr) - 1 for tr in r["trajectories"]]  # iterations each robot ran
+        assert r["all_found"] and max(lengths) - min(lengths) <= 1, (trial, lengths)
+        uneven += max(lengths) > min(lengths)
+        assert r["iterations_run"] <= r["iterations"] + 1
+        assert all(c["timeouts"] == 0 for c in r["traffic"].values())
+    assert uneven >= 1  # the case happened: some robot did miss the last declaration
