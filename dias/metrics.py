@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.estimate.grid import Grid
+from dias.disagreement import ConsensusLog
 from fieldsim.scenario import Scenario
 from swarm.messages import RUN, InvalidMessage, Message, run_event_info, unpack_array, unpack_mask
 from swarm.transport import TransportStats
@@ -46,8 +47,10 @@ class RunLog:
         self.estimates: dict[int, dict[int, _Estimate]] = defaultdict(dict)  # t -> robot -> est
         self.declared: dict[int, tuple[int, int, tuple[float, float]]] = {}  # id -> (t, robot, pos)
         self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
+        self.consensus = ConsensusLog()
 
     def __call__(self, msg: Message) -> None:
+        self.consensus(msg)
         if msg.kind == "estimate":
             b = msg.body
             self.estimates[msg.t][msg.sender] = _Estimate(
@@ -126,6 +129,7 @@ class RunLog:
             "modes": modes,
             "targets": targets,
             "decision_ms_median": float(np.median(flat_ms)) if flat_ms else 0.0,
+            "consensus": self.consensus.summary(),
             "traffic": {str(r): self.traffic[r] for r in robots if r in self.traffic},
             "robots_lost": [
                 {"robot": r, "at": len(trajectories[r]) - 1}
