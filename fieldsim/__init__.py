@@ -10,7 +10,7 @@ from fieldsim.detector import detect
 from fieldsim.generate import random_scenario
 from fieldsim.models.gaussian import GaussianField, Source
 from fieldsim.noise import measurement_noise
-from fieldsim.paper import HARD_SETS, PAPER_SETS, SETS, n_trials, paper_trial
+from fieldsim.paper import HARD_SETS, PAPER_SETS, SETS, SWARM_SETS, n_trials, paper_trial
 from fieldsim.scenario import Scenario, ScenarioError
 from fieldsim.truth import GroundTruth
 
@@ -18,6 +18,7 @@ __all__ = [
     "HARD_SETS",
     "PAPER_SETS",
     "SETS",
+    "SWARM_SETS",
     "GaussianField",
     "GroundTruth",
     "Scenario",

@@ -4,7 +4,11 @@
   (``data/paper_scenarios.json``, from the authors' scripts);
 - ``hard4``, ``hard6``, ``hard8``: ours, not the paper's, 4, 6 and 8 sources with some
   close together and near an edge, the team starting in a corner
-  (``data/hard_scenarios.json``, made by ``fieldsim.hard``).
+  (``data/hard_scenarios.json``, made by ``fieldsim.hard``);
+- ``swarm6``, ``swarm10``: ours, larger teams whose neighbour graph is not complete, 6 robots
+  and 8 sources on a 12 m map, 10 robots and 12 sources on a 14 m map, drawn by
+  ``fieldsim.generate.random_scenario`` with trial t's seed t (a clustered start, sources
+  at least 2 m apart and 1.5 m from the edges).
 
 A trial pairs one source case (a map) with one robot start set:
 ``trial = n_starts * case + start``, matching the authors' scripts.
@@ -12,12 +16,14 @@ A trial pairs one source case (a map) with one robot start set:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import numbers
 from functools import lru_cache
 from importlib import resources
 from typing import Any
 
+from fieldsim.generate import random_scenario
 from fieldsim.models.gaussian import Source
 from fieldsim.scenario import Scenario, ScenarioError
 
@@ -26,6 +32,7 @@ __all__ = [
     "PAPER_SETS",
     "SETS",
     "SET_HELP",
+    "SWARM_SETS",
     "authors_results",
     "n_trials",
     "paper_trial",
@@ -34,11 +41,16 @@ __all__ = [
 
 PAPER_SETS = ("paper3", "paper5", "paper7")
 HARD_SETS = ("hard4", "hard6", "hard8")
-SETS = PAPER_SETS + HARD_SETS
+SWARMS = {"swarm6": (6, 8, 12.0), "swarm10": (10, 12, 14.0)}
+"""Set name -> (robots, sources, map side in metres) of the larger-team sets."""
+SWARM_SETS = tuple(SWARMS)
+SWARM_TRIALS = 30
+SETS = PAPER_SETS + HARD_SETS + SWARM_SETS
 SET_HELP = (
     f"{', '.join(PAPER_SETS)}: the paper's (3, 5 or 7 sources); {', '.join(HARD_SETS)}: "
     "ours, harder (4, 6 or 8 sources, two of them 1.5-2.2 m apart and one 0.8-1.3 m "
-    "from an edge, the team starting in a corner)"
+    f"from an edge, the team starting in a corner); {', '.join(SWARM_SETS)}: ours, "
+    "6 robots and 8 sources or 10 robots and 12 sources on larger random maps"
 )
 """The sets in a sentence, for --help texts."""
 
@@ -86,20 +98,29 @@ def _cases(set_name: str) -> tuple[dict[str, Any], list[tuple[list[Source], list
 
 def n_trials(set_name: str) -> int:
     """Number of trials in a set: source cases x robot start sets."""
+    if set_name in SWARMS:
+        return SWARM_TRIALS
     _, cases = _cases(set_name)
     return len(cases) * len(cases[0][1])
 
 
 def paper_trial(set_name: str, trial: int) -> Scenario:
     """Scenario for one trial of any named set (paper or hard):
-    case = trial // n_starts, start = trial % n_starts."""
-    top, cases = _cases(set_name)
+    case = trial // n_starts, start = trial % n_starts (a swarm set's trial is its seed)."""
+    if set_name not in SETS:
+        raise ScenarioError(f"unknown set {set_name!r}; expected one of {', '.join(SETS)}")
     total = n_trials(set_name)
     if isinstance(trial, bool) or not isinstance(trial, numbers.Integral):
         raise ScenarioError(f"trial must be an integer, got {trial!r}")
     trial = int(trial)
     if not 0 <= trial < total:
         raise ScenarioError(f"trial {trial} is out of range for {set_name} (0-{total - 1})")
+    name = f"{set_name}/trial{trial:02d}"
+    if set_name in SWARMS:
+        robots, sources, side = SWARMS[set_name]
+        drawn = random_scenario(sources, trial, robots, map_size=side)
+        return dataclasses.replace(drawn, name=name)
+    top, cases = _cases(set_name)
     case, start = divmod(trial, len(cases[0][1]))
     sources, starts = cases[case]
     return Scenario(
@@ -108,12 +129,18 @@ def paper_trial(set_name: str, trial: int) -> Scenario:
         found_radius=top["found_radius"],
         sources=tuple(sources),
         robot_starts=tuple(tuple(p) for p in starts[start]),
-        name=f"{set_name}/trial{trial:02d}",
+        name=name,
     )
 
 
 def provenance(set_name: str = "paper3") -> str:
     """Where a set's scenario figures come from (the paper's: repository, files, commit)."""
+    if set_name in SWARMS:
+        robots, sources, side = SWARMS[set_name]
+        return (
+            f"ours: fieldsim.generate.random_scenario({sources} sources, seed = trial, "
+            f"{robots} robots, map_size={side:g})"
+        )
     return str(_cases(set_name)[0]["provenance"])
 
 
