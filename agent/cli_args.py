@@ -164,13 +164,15 @@ def _numbers(text: str | None, kind: type, name: str) -> tuple | None:
         raise UsageError(f"{name}: {text!r} is not a list of {kind.__name__}s") from None
 
 
-def make_loss(args: argparse.Namespace) -> LossModel:
+def make_loss(args: argparse.Namespace, n_robots: int) -> LossModel:
+    """The loss rules the options ask for, for a team of ``n_robots`` (an outage must name
+    two of them)."""
     kinds = frozenset(k.strip() for k in args.loss_kinds.split(",") if k.strip())
     unknown = sorted(kinds - set(LOSSY_KINDS))
     if unknown or not kinds:
         raise UsageError(f"--loss-kinds: must be some of {', '.join(LOSSY_KINDS)}, got {unknown}")
     try:
-        return LossModel(
+        loss = LossModel(
             p=args.loss,
             seed=args.loss_seed,
             kinds=kinds,
@@ -182,6 +184,12 @@ def make_loss(args: argparse.Namespace) -> LossModel:
             (f"--loss-{w}" for w in ("seed", "burst", "outage") if str(e).startswith(w)), "--loss"
         )
         raise UsageError(f"{option}: {e}") from None
+    if loss.outage is not None and max(loss.outage[:2]) >= n_robots:
+        raise UsageError(
+            f"--loss-outage: robots {loss.outage[0]} and {loss.outage[1]} are not both in a "
+            f"team of {n_robots} (0-{n_robots - 1})"
+        )
+    return loss
 
 
 SETTING_NAMES = setting_names()

@@ -134,7 +134,7 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
         raise UsageError(f"--id {args.id} is out of range for a swarm of {n} robots (0-{n - 1})")
     settings, params = make_settings(args, None)  # None: a robot does not see the truth
     policy = make_policy(args.policy, None, params)
-    loss = make_loss(args)
+    loss = make_loss(args, n)
     spec = RobotSpec(args.id, n, scenario.map, loss, join_timeout=args.start_timeout)
     transport = backend.open_transport(args, spec)
     if args.check:

@@ -184,7 +184,7 @@ def sim_main(argv: list[str] | None = None) -> int:
     def body(args: argparse.Namespace) -> str:
         scenario = load_scenario(args)
         settings, params = make_settings(args, scenario)
-        loss = make_loss(args)
+        loss = make_loss(args, scenario.n_robots)
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         try:

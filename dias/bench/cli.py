@@ -13,7 +13,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-from agent.cli_args import SETTING_NAMES
+from agent.cli_args import SETTING_NAMES, add_loss_arguments
 from agent.presets import PRESETS
 from agent.settings import DEFAULT_MAX_ITERS, STOPS
 from dias.bench.runner import Interrupted, run_tasks
@@ -131,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"{QUICK_TRIALS} trials per set and --max-iters {QUICK_MAX_ITERS}, "
         "unless given explicitly",
     )
+    add_loss_arguments(p)
     add_run_options(
         p.add_argument_group("how"),
         "runs/bench",
@@ -141,7 +142,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_run_options(group, out: str, outputs: str, figure: str) -> None:
-    """--jobs, --out, --quiet and --no-figure: how a benchmark or a study runs."""
+    """--runtime, --jobs, --out, --quiet and --no-figure: how a benchmark or a study runs."""
+    group.add_argument(
+        "--runtime",
+        choices=("sim", "zenoh"),
+        default="sim",
+        help="sim: every trial in process (fast); zenoh: every trial as a real swarm, one "
+        "process per robot over Zenoh on loopback, through deploy/local.sh (default sim)",
+    )
     group.add_argument(
         "--jobs",
         type=int,

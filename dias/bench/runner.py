@@ -18,16 +18,22 @@ from dias.result import json_safe
 
 def run_one(task: Task) -> dict[str, Any]:
     """Run one trial (in a worker) and return its record line."""
-    from dias.sim import simulate
+    if task.runtime == "zenoh":
+        from dias.bench.over_zenoh import run_over_zenoh
 
-    result = simulate(
-        task.scenario,
-        policy=task.algorithm,
-        settings=Settings().with_overrides(task.settings),
-        params=task.params,
-        seed=task.seed,
-        max_iters=task.max_iters,
-    )
+        result = run_over_zenoh(task)
+    else:
+        from dias.sim import simulate
+
+        result = simulate(
+            task.scenario,
+            policy=task.algorithm,
+            settings=Settings().with_overrides(task.settings),
+            params=task.params,
+            seed=task.seed,
+            max_iters=task.max_iters,
+            loss=task.loss,
+        )
     found = sum(s["found_at"] is not None for s in result["sources"])
     return json_safe(
         {
@@ -38,6 +44,7 @@ def run_one(task: Task) -> dict[str, Any]:
             "scenario": task.scenario.name,
             "seed": task.seed,
             "max_iters": task.max_iters,
+            "runtime": task.runtime,
             "settings": json.loads(task.key)["settings"],
             "iterations": result["iterations"],
             "all_found": result["all_found"],
@@ -49,6 +56,9 @@ def run_one(task: Task) -> dict[str, Any]:
             "stop": result["stop"],
             "wall_s": result["timing"]["wall_s"],
             "wrmse": result["wrmse"],
+            "loss": result["loss"],
+            "consensus": result["consensus"],
+            "traffic": result["traffic"],
         }
     )
 

@@ -23,6 +23,7 @@ from dias.bench.authors import authors_entry
 from fieldsim import PAPER_SETS, SETS, Scenario, n_trials, paper_trial
 from fieldsim.paper import authors_results
 from swarm.cliutil import UsageError
+from swarm.loss import LossModel
 
 PROG = "dias-bench"
 QUICK_TRIALS = 3
@@ -42,6 +43,8 @@ class Task:
     max_iters: int
     settings: tuple[tuple[str, str], ...]  # -p robot settings, as (name, raw value)
     params: tuple[tuple[str, str], ...]  # -p parameters of this algorithm's policy
+    loss: LossModel
+    runtime: str  # "sim" in process, "zenoh" one process per robot (deploy/local.sh)
     key: str
     expected: float
 
@@ -145,20 +148,27 @@ def make_key(
     seed: int,
     max_iters: int,
     overrides: dict[str, Any],
+    loss: LossModel | None = None,
+    runtime: str = "sim",
 ) -> str:
-    """The canonical JSON of a trial's inputs: equal strings, equal runs."""
-    return canonical(
-        {
-            "algorithm": algorithm,
-            "set": set_name,
-            "trial": trial,
-            "scenario": scenario.name,
-            "scenario_sha": fingerprint(scenario),
-            "seed": seed,
-            "max_iters": max_iters,
-            "settings": overrides,
-        }
-    )
+    """The canonical JSON of a trial's inputs: equal strings, equal runs.  The loss rules
+    are in it only when they can drop something, and the runtime only when it is Zenoh, so
+    the keys of lossless in-process trials stay as they were."""
+    key = {
+        "algorithm": algorithm,
+        "set": set_name,
+        "trial": trial,
+        "scenario": scenario.name,
+        "scenario_sha": fingerprint(scenario),
+        "seed": seed,
+        "max_iters": max_iters,
+        "settings": overrides,
+    }
+    if loss is not None and loss.active:
+        key["loss"] = loss.to_dict()
+    if runtime != "sim":
+        key["runtime"] = runtime
+    return canonical(key)
 
 
 def canonical(key: Any) -> str:
@@ -220,6 +230,7 @@ def expected_cost(algorithm: str, set_name: str, scenario: Scenario) -> float:
 
 def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ...]]:
     """Every (algorithm, set, trial) the command asks for, in table order."""
+    from agent.cli_args import make_loss
     from agent.policies import POLICIES
 
     if args.jobs < 1:
@@ -236,6 +247,11 @@ def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ..
     else:
         algorithms = list(POLICIES)
     sets = load_sets(args)
+    loss = make_loss(args, min(sc.n_robots for trials in sets.values() for _, sc in trials))
+    if args.runtime == "zenoh":
+        from dias.bench.over_zenoh import check_available
+
+        check_available()
     example = next(iter(sets.values()))[0][1]
     stop = [f"stop={args.stop}"] if args.stop else []
     overrides = split_overrides(
@@ -251,7 +267,9 @@ def make_tasks(args: argparse.Namespace) -> tuple[list[Task], int, tuple[str, ..
             max_iters=max_iters,
             settings=overrides.settings,
             params=overrides.params[a],
-            key=make_key(a, s, t, sc, args.seed, max_iters, overrides.keyed[a]),
+            loss=loss,
+            runtime=args.runtime,
+            key=make_key(a, s, t, sc, args.seed, max_iters, overrides.keyed[a], loss, args.runtime),
             expected=expected_cost(a, s, sc),
         )
         for a in algorithms
