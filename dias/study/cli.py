@@ -12,16 +12,24 @@ import sys
 import textwrap
 
 from dias.bench.cli import add_run_options, report_failures, run_missing
-from dias.study import stop
+from dias.study import loss, stop
 from fieldsim import ScenarioError
 from fieldsim.paper import SET_HELP
 from swarm.cliutil import OneLineParser, make_out_dir, run_tool
 
 PROG = "dias-study"
 ALL_SETS = "paper3,paper5,paper7,hard4,hard6,hard8"
+LOSS_SETS = "paper3,swarm6,swarm10"
 
 EPILOG = """\
 examples:
+  dias-study loss --out runs/loss
+      DIAS under gossip loss 0-0.8 and t_c 1, 5, 10 on paper3 and the 6- and
+      10-robot swarms, 10 trials each, and the other loss models (about 20
+      minutes on 2 cores)
+  dias-study loss --runtime zenoh --sets paper3 --trials 3 --losses 0,0.2 \
+          --rounds 5 --models none --out runs/loss-zenoh
+      the same study over real processes, one per robot
   dias-study stop --out runs/stop
       DIAS+ with -p stop=self for stop_beta 0, 1 and 2 on every paper and
       hard trial (540 trials, about 40 minutes on 2 cores)
@@ -79,7 +87,92 @@ def build_parser() -> argparse.ArgumentParser:
         help="another setting for every trial, e.g. -p stop_cover=1.5",
     )
     add_run_options(s, "runs/stop", "trials.jsonl, stop.md and stop.png", "stop.png")
+    _loss_parser(sub)
     return p
+
+
+def _loss_parser(sub) -> None:
+    s = sub.add_parser(
+        "loss",
+        help="consensus disagreement and search cost against message loss and t_c",
+        description=textwrap.fill(
+            loss.__doc__.split("\n\n")[1].replace("\n", " ").replace("``", "`"), 78
+        ),
+        epilog="loss models (--models):\n"
+        + "\n".join(f"  {k:7} {v}" for k, v in loss.MODEL_HELP.items()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    s.add_argument("--policy", default="dias", help="the robots' policy (default dias)")
+    s.add_argument(
+        "--sets",
+        default=LOSS_SETS,
+        metavar="S,T,...",
+        help=f"named sets: {SET_HELP} (default {LOSS_SETS})",
+    )
+    s.add_argument(
+        "--trials", default="10", metavar="N|A-B", help="trials of each set (default 10)"
+    )
+    s.add_argument(
+        "--losses",
+        default="0,0.2,0.5,0.8",
+        metavar="P,...",
+        help="independent gossip loss rates (default 0,0.2,0.5,0.8)",
+    )
+    s.add_argument(
+        "--rounds", default="1,5,10", metavar="T,...", help="t_c values (default 1,5,10)"
+    )
+    s.add_argument(
+        "--models",
+        default="kinds,burst,outage",
+        metavar="M,...",
+        help="the other loss models, run at the middle t_c and loss, or none "
+        "(default kinds,burst,outage)",
+    )
+    s.add_argument(
+        "--wrmse-at",
+        default="20,40",
+        metavar="T,...",
+        help="iterations at which the WRMSE is reported (default 20,40)",
+    )
+    s.add_argument(
+        "--max-iters", type=int, default=200, metavar="N", help="iteration cap (default 200)"
+    )
+    s.add_argument("--seed", type=int, default=0, metavar="S", help="noise seed (default 0)")
+    s.add_argument("--loss-seed", type=int, default=0, metavar="S", help="loss seed (default 0)")
+    s.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="another setting for every trial",
+    )
+    add_run_options(s, "runs/loss", "trials.jsonl, loss.md, loss.png", "loss.png")
+
+
+def loss_study(args: argparse.Namespace, command: str) -> int:
+    at = loss._numbers(args.wrmse_at, int, "wrmse-at", 1, args.max_iters)
+    by_point = loss.study_tasks(args)
+    out = make_out_dir(args.out)
+    tasks = [t for ts in by_point.values() for t in ts]
+    ran = run_missing(tasks, out, args.jobs, args.quiet, PROG)
+    if isinstance(ran, int):
+        return ran
+    have, failures = ran
+    rows = loss.summarise(by_point, have, at)
+    (out / "loss.md").write_text(loss.table_md(rows, command, at, args.max_iters), "utf-8")
+    written = [out / "loss.md"]
+    if not args.no_figure and rows:
+        loss.figure(rows, out / "loss.png")
+        written.append(out / "loss.png")
+    for r in rows:
+        print(
+            f"{r.set} {r.point.label} t_c={r.point.rounds}: found all in {r.found_all}/"
+            f"{r.trials}, {r.iterations:.1f} iterations ({r.vs_lossless:.2f}x lossless), "
+            f"c_k disagreement left {r.c_k:.3f}"
+        )
+    print(f"wrote {', '.join(map(str, written))}")
+    return report_failures(failures, PROG)
 
 
 def stop_study(args: argparse.Namespace, command: str) -> int:
@@ -109,6 +202,11 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``dias-study``; returns the exit status instead of exiting."""
     words = sys.argv[1:] if argv is None else list(argv)
     command = shlex.join([PROG, *words])
+    studies = {"stop": stop_study, "loss": loss_study}
     return run_tool(
-        PROG, build_parser(), words, lambda a: stop_study(a, command), bad_input=(ScenarioError,)
+        PROG,
+        build_parser(),
+        words,
+        lambda a: studies[a.study](a, command),
+        bad_input=(ScenarioError,),
     )
