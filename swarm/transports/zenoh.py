@@ -86,6 +86,7 @@ class ZenohTransport(Endpoint):
         bounds: Bounds | None = None,
         join_timeout: float = 30.0,
         settle: float = SETTLE_S,
+        best_effort_gossip: bool = False,
     ) -> None:
         super().__init__(robot_id, n_robots, loss or LossModel(), bounds, run=run)
         self.config = config
@@ -98,6 +99,10 @@ class ZenohTransport(Endpoint):
         self.id_taken = False  # another process holds our token
         self._declared: list = []
         self._token: zenoh.LivelinessToken | None = None
+        # Off by default: measured on loopback TCP, Zenoh drops best-effort messages when
+        # the machine is loaded, which would make a run depend on the machine's load.
+        self.best_effort_gossip = best_effort_gossip
+        self._gossip: zenoh.Publisher | None = None  # best-effort, declared on first use
         self.membership = asyncio.Event()  # set on every liveliness change
 
     # -- lifecycle ---------------------------------------------------------------
@@ -215,15 +220,30 @@ class ZenohTransport(Endpoint):
         return frozenset(self._peers | {self.robot_id})
 
     async def publish(self, msg: Message) -> None:
+        """Put ``msg`` on its key, reliably; with ``best_effort_gossip`` the gossip goes
+        through a best-effort publisher instead, which takes a UDP link to a peer when there
+        is one (``transport/unicast/max_links`` 2, deploy/netns.sh) and may be lost there."""
         self._check_publish(msg)
         data = encode(msg, n_robots=self.n_robots)
-        self.session.put(
-            keys.topic(self.run, msg),
-            data,
-            encoding=ENCODING,
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            express=True,
-        )
+        if msg.kind == CONSENSUS and self.best_effort_gossip:
+            if self._gossip is None:
+                self._gossip = self.session.declare_publisher(
+                    keys.topic(self.run, msg),
+                    encoding=ENCODING,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    express=True,
+                    reliability=zenoh.Reliability.BEST_EFFORT,
+                )
+                self._declared.append(self._gossip)
+            self._gossip.put(data)
+        else:
+            self.session.put(
+                keys.topic(self.run, msg),
+                data,
+                encoding=ENCODING,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                express=True,
+            )
         self.stats.published += 1
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
@@ -264,8 +284,17 @@ class ZenohTransport(Endpoint):
 
 # -- the backend module interface (swarm.transports) -----------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """--run, --listen, --connect and --zenoh-config, the same as every other process's."""
+    """--run, --listen, --connect and --zenoh-config, the same as every other process's,
+    and --best-effort-gossip."""
     add_zenoh_arguments(parser, title="network (--transport zenoh)")
+    parser.add_argument(
+        "--best-effort-gossip",
+        action="store_true",
+        help="publish the gossip best-effort: with a UDP link to a peer (a Zenoh config with "
+        "transport/unicast/max_links 2 and udp/ endpoints, as deploy/netns.sh makes) it "
+        "goes over UDP and can really be lost.  Off by default: Zenoh also drops "
+        "best-effort messages on a loaded machine, even over TCP",
+    )
 
 
 def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
@@ -282,5 +311,6 @@ def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
         spec.n_robots,
         loss=spec.loss,
         bounds=spec.bounds,
+        best_effort_gossip=args.best_effort_gossip,
         join_timeout=spec.join_timeout,
     )

@@ -1,0 +1,215 @@
+#!/usr/bin/env bash
+# Run a DIAS swarm as if on separate hosts: the field, the recorder and each robot in its
+# own Linux network namespace, joined by veth links to a bridge, reaching one another only
+# through their Zenoh endpoints. Gossip (consensus) is published best-effort and goes over
+# UDP; liveliness, the field's answers, the other messages and the recorder stay on TCP.
+# nftables drops a chosen share of the UDP packets arriving at each robot: real loss, not
+# the seeded rule. Scores the recording like local.sh, and removes every namespace it made
+# on every exit path.
+#
+# Exit status: 0 scored (result.json written), 1 the run failed (every robot lost, or the
+#              recording incomplete), 2 bad input, 3 this machine cannot make namespaces
+#              (needs root, iproute2's ip netns and nft), 130/143 interrupted
+set -uo pipefail
+
+usage() {
+  cat <<'USAGE'
+usage: deploy/netns.sh [--udp-loss PCT] [scenario options] [algorithm options] [--out DIR]
+
+Puts dias-fieldsim, dias-recorder and N dias-agent processes each in a network namespace
+of its own (10.77.0.0/24 on a bridge), runs the swarm, then writes DIR/result.json,
+DIR/run.png, the recording DIR/run.mcap, the per-process logs in DIR/logs/ and the
+packets nftables dropped in DIR/drops.txt. Needs root, ip netns and nft.
+
+network:    --udp-loss PCT   drop PCT% (0-100, steps of 0.1) of the UDP packets arriving
+                             at each robot, on the input hook (default 20)
+            --gossip-timeout S  how long a robot waits for a neighbour's gossip in a round
+                             before going on without it (default 0.25 s; -p gossip_timeout)
+scenario:   --set NAME --trial K | --scenario FILE | --random-sources M  --robots N  --seed S
+algorithm:  --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE
+output:     --out DIR (default runs/netns-<run>)  --run NAME (default netns-<pid>)
+            --start-timeout SECONDS (default 30)  --quiet
+
+The namespaces are private to this machine, so the links are plain TCP and UDP (Zenoh's
+UDP links carry no TLS); across real machines use local.sh's certificates and TLS, see
+docs/runtime.md.
+
+exit status: 0 scored, 1 the run failed, 2 bad input, 3 no namespaces here,
+             130/143 interrupted
+
+example: sudo deploy/netns.sh --set paper3 --trial 0 --udp-loss 20 --out runs/netns-t0
+USAGE
+}
+
+die() { echo "netns.sh: error: $*" >&2; exit 2; }
+cannot() { echo "netns.sh: cannot run here: $*" >&2; exit 3; }
+
+SCEN=() ALGO=() OUT="" RUN="netns-$$" QUIET=0 TIMEOUT=30 LOSS=20 GOSSIP=0.25
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage; exit 0 ;;
+    --set|--trial|--scenario|--random-sources|--robots|--seed)
+      [ $# -ge 2 ] || die "$1 needs a value"; SCEN+=("$1" "$2"); shift 2 ;;
+    --policy|--max-iters|--found-rule|--stop|-p|--param)
+      [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2"); shift 2 ;;
+    --udp-loss) [ $# -ge 2 ] || die "--udp-loss needs a value"; LOSS="$2"; shift 2 ;;
+    --gossip-timeout) [ $# -ge 2 ] || die "--gossip-timeout needs a value"; GOSSIP="$2"; shift 2 ;;
+    --out) [ $# -ge 2 ] || die "--out needs a value"; OUT="$2"; shift 2 ;;
+    --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
+    --start-timeout) [ $# -ge 2 ] || die "--start-timeout needs a value"; TIMEOUT="$2"; shift 2 ;;
+    --quiet) QUIET=1; shift ;;
+    *) die "unknown option '$1' (see deploy/netns.sh --help)" ;;
+  esac
+done
+
+# The drop threshold in tenths of a percent: nftables compares integers.
+PERMILLE=$(awk -v p="$LOSS" 'BEGIN { if (p ~ /^[0-9]+(\.[0-9])?$/ && p <= 100) printf "%d", p * 10 + 0.5; else print "bad" }')
+[ "$PERMILLE" != bad ] || die "--udp-loss must be a percentage 0-100 in steps of 0.1, got '$LOSS'"
+
+if [ -z "${DIAS_BIN:-}" ] && command -v dias-agent >/dev/null; then
+  DIAS_BIN="$(dirname "$(command -v dias-agent)")"
+fi
+BIN="${DIAS_BIN:-}"
+[ -n "$BIN" ] || die "dias-agent is not on PATH: install the project (pip install -e .), activate its venv, or set DIAS_BIN"
+PY="$BIN/python3"; [ -x "$PY" ] || PY="$BIN/python"; [ -x "$PY" ] || PY=python3
+for cmd in dias-fieldsim dias-recorder dias-agent dias-report; do
+  [ -x "$BIN/$cmd" ] || die "$BIN/$cmd not found: install the project (pip install -e .) or set DIAS_BIN"
+done
+
+N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
+[ "$N" -le 200 ] || die "at most 200 robots fit this script's /24 network"
+ALGO+=(-p "gossip_timeout=$GOSSIP")
+"$BIN/dias-agent" --id 0 --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" \
+  --start-timeout "$TIMEOUT" --check --quiet || exit 2
+
+[ "$(id -u)" = 0 ] || cannot "network namespaces need root (run it with sudo)"
+command -v ip >/dev/null || cannot "ip (iproute2) is not installed"
+command -v nft >/dev/null || cannot "nft is not installed (apt-get install nftables)"
+
+OUT="${OUT:-runs/$RUN}"
+mkdir -p "$OUT/logs" || die "cannot create $OUT"
+[ -w "$OUT" ] || die "cannot write to $OUT"
+rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/drops.txt"
+
+# Namespace names must be short and unique to this run.
+TAG="d$$"
+HUB="$TAG-hub"
+NAMES=(field rec)
+for ((i = 0; i < N; i++)); do NAMES+=("r$i"); done
+NETNS=() PIDS=()
+cleanup() {
+  local pid ns
+  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null; done
+  for _ in $(seq 20); do
+    local alive=0
+    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [ $alive = 0 ] && break
+    sleep 0.2
+  done
+  for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null; done
+  for ns in "${NETNS[@]}"; do ip netns del "$ns" 2>/dev/null; done
+  NETNS=() PIDS=()
+}
+trap 'cleanup; exit 130' INT
+trap 'cleanup; exit 143' TERM
+trap 'cleanup' EXIT
+
+say() { [ $QUIET = 1 ] || echo "netns.sh: $*" >&2; }
+
+ip netns add "$HUB" 2>/dev/null || cannot "ip netns add failed (no permission for namespaces here?)"
+NETNS+=("$HUB")
+ip -n "$HUB" link add br0 type bridge && ip -n "$HUB" link set br0 up || cannot "no bridge support"
+addr() { # the address of node k (0 field, 1 recorder, 2.. robots)
+  echo "10.77.0.$(($1 + 1))"
+}
+for k in "${!NAMES[@]}"; do
+  ns="$TAG-${NAMES[$k]}"
+  ip netns add "$ns" || cannot "ip netns add $ns failed"
+  NETNS+=("$ns")
+  ip link add "v$k" netns "$HUB" type veth peer name eth0 netns "$ns" || cannot "no veth support"
+  ip -n "$HUB" link set "v$k" master br0 up
+  ip -n "$ns" addr add "$(addr "$k")/24" dev eth0
+  ip -n "$ns" link set eth0 up
+  ip -n "$ns" link set lo up
+done
+# Real loss: each robot's namespace drops PCT% of the UDP packets it receives (on input:
+# dropping on output makes sendto fail and Zenoh's UDP link die).
+for ((i = 0; i < N; i++)); do
+  ip netns exec "$TAG-r$i" nft -f - <<NFT || cannot "nft could not load the drop rule"
+table inet dias {
+  chain input {
+    type filter hook input priority 0; policy accept;
+    meta l4proto udp numgen random mod 1000 < $PERMILLE counter drop
+  }
+}
+NFT
+done
+
+# Two links between robots, TCP and UDP: best-effort publishers (the gossip) take UDP.
+ZCFG="$OUT/zenoh-netns.json5"
+cat >"$ZCFG" <<'JSON'
+{ mode: "peer", scouting: { multicast: { enabled: false } },
+  transport: { unicast: { max_links: 2 } } }
+JSON
+FIELD_EP="tcp/$(addr 0):7447"
+CONNECT=(--connect "$FIELD_EP")
+for ((i = 0; i < N; i++)); do
+  CONNECT+=(--connect "tcp/$(addr $((i + 2))):7447" --connect "udp/$(addr $((i + 2))):7447")
+done
+
+in_ns() { local ns="$TAG-$1"; shift; ip netns exec "$ns" "$@"; }
+
+in_ns field "$BIN/dias-fieldsim" --run "$RUN" --listen "$FIELD_EP" --zenoh-config "$ZCFG" \
+  --exit-when-done --quiet "${SCEN[@]}" 2>"$OUT/logs/field.log" &
+PIDS+=($!)
+in_ns rec "$BIN/dias-recorder" --run "$RUN" --listen "tcp/$(addr 1):7447" \
+  --connect "$FIELD_EP" --zenoh-config "$ZCFG" --out "$OUT/run.mcap" --exit-when-done --quiet \
+  >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
+RECORDER=$!
+PIDS+=($RECORDER)
+for _ in $(seq 100); do
+  grep -q "recording" "$OUT/logs/recorder.log" 2>/dev/null && break
+  kill -0 $RECORDER 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; exit 1; }
+  sleep 0.1
+done
+say "run $RUN: $N robots in namespaces $TAG-r0..r$((N - 1)), field on $FIELD_EP, $LOSS% UDP loss"
+
+AGENTS=()
+for ((i = 0; i < N; i++)); do
+  me="$(addr $((i + 2))):7447"
+  in_ns "r$i" "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/$me" --listen "udp/$me" \
+    "${CONNECT[@]}" --zenoh-config "$ZCFG" --best-effort-gossip --start-timeout "$TIMEOUT" --quiet \
+    "${SCEN[@]}" "${ALGO[@]}" 2>"$OUT/logs/agent-$i.log" &
+  AGENTS+=($!)
+  PIDS+=($!)
+done
+
+FINISHED=()
+for ((i = 0; i < N; i++)); do
+  if wait "${AGENTS[$i]}"; then
+    FINISHED+=("$i")
+  else
+    echo "netns.sh: robot $i was lost: $(tail -n 1 "$OUT/logs/agent-$i.log")" >&2
+  fi
+done
+for ((i = 0; i < N; i++)); do
+  echo "robot $i: $(in_ns "r$i" nft list chain inet dias input | grep -o 'packets [0-9]*' | head -1) of UDP dropped on input"
+done >"$OUT/drops.txt"
+# the recorder exits by itself once every robot has left; a lingering one finishes its
+# file on SIGTERM and exits 0
+for _ in $(seq 50); do kill -0 $RECORDER 2>/dev/null || break; sleep 0.1; done
+kill -TERM $RECORDER 2>/dev/null
+wait $RECORDER 2>/dev/null
+REC_STATUS=$?
+cleanup
+if [ $REC_STATUS != 0 ]; then
+  echo "netns.sh: error: recording incomplete: the recorder exited with status $REC_STATUS" \
+    "($(tail -n 1 "$OUT/logs/recorder.log" 2>/dev/null))" >&2
+  exit 1
+fi
+[ ${#FINISHED[@]} -gt 0 ] || { echo "netns.sh: error: every robot was lost" >&2; exit 1; }
+[ $QUIET = 1 ] || cat "$OUT/drops.txt" >&2
+
+REPORT=(--out "$OUT" --finished "$(IFS=,; echo "${FINISHED[*]}")")
+[ $QUIET = 1 ] && REPORT+=(--quiet)
+"$BIN/dias-report" "$OUT/run.mcap" "${REPORT[@]}"
