@@ -74,15 +74,10 @@ while [ $# -gt 0 ]; do
   esac
 done
 
-if [ -z "${DIAS_BIN:-}" ] && command -v dias-agent >/dev/null; then
-  DIAS_BIN="$(dirname "$(command -v dias-agent)")"
-fi
-BIN="${DIAS_BIN:-}"
-[ -n "$BIN" ] || die "dias-agent is not on PATH: install the project (pip install -e .), activate its venv, or set DIAS_BIN"
-PY="$BIN/python3"; [ -x "$PY" ] || PY="$BIN/python"; [ -x "$PY" ] || PY=python3
-for cmd in dias-fieldsim dias-recorder dias-agent dias-report dias-certs; do
-  [ -x "$BIN/$cmd" ] || die "$BIN/$cmd not found: install the project (pip install -e .) or set DIAS_BIN"
-done
+ME=local.sh
+# shellcheck source=deploy/swarm-lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/swarm-lib.sh"
+find_bin dias-fieldsim dias-recorder dias-agent dias-report dias-certs
 
 N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 # Every robot option is checked before anything starts: bad input is one line and exit 2.
@@ -90,7 +85,7 @@ N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
   --start-timeout "$TIMEOUT" --check --quiet || exit 2
 OUT="${OUT:-runs/$RUN}"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
-rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png"
+rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/field-memory.json"
 
 # A fresh CA and one certificate per process for this run only.
 SCHEME=tcp CERTS=()
@@ -124,24 +119,14 @@ PYEOF
 SEED_EP="$SCHEME/127.0.0.1:${PORTS[0]}"
 
 PIDS=()
-cleanup() {
-  local pid
-  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null; done
-  for _ in 1 2 3 4 5 6 7 8 9 10; do
-    local alive=0
-    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [ $alive = 0 ] && return
-    sleep 0.2
-  done
-  for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null; done
-}
-trap 'cleanup; exit 130' INT
-trap 'cleanup; exit 143' TERM
-trap 'cleanup' EXIT
+trap 'stop_all; exit 130' INT
+trap 'stop_all; exit 143' TERM
+trap 'stop_all' EXIT
 
-say() { [ $QUIET = 1 ] || echo "local.sh: $*" >&2; }
-
+# the field keeps its memory in a file, so a field restarted by hand with the same command
+# line carries the run on (the robots wait for it: dias-agent --field-wait)
 "$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" "${CERTS[@]}" --exit-when-done \
+  --memory "$OUT/field-memory.json" \
   "${SCEN[@]}" "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
 "$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
@@ -149,12 +134,7 @@ PIDS+=($!)
   >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)
-# the recorder says when it is subscribed; robots must not talk before that
-for _ in $(seq 100); do
-  grep -q "recording" "$OUT/logs/recorder.log" 2>/dev/null && break
-  kill -0 $RECORDER 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; exit 1; }
-  sleep 0.1
-done
+await_recorder
 say "run $RUN: field on $SEED_EP, $N robots, output in $OUT"
 
 AGENTS=()
@@ -166,29 +146,6 @@ for ((i = 0; i < N; i++)); do
   PIDS+=($!)
 done
 
-FINISHED=()
-for ((i = 0; i < N; i++)); do
-  if wait "${AGENTS[$i]}"; then
-    FINISHED+=("$i")
-  else
-    echo "local.sh: robot $i was lost: $(tail -n 1 "$OUT/logs/agent-$i.log")" >&2
-  fi
-done
-# the recorder exits by itself once every robot has left; give it a moment
-for _ in $(seq 50); do kill -0 $RECORDER 2>/dev/null || break; sleep 0.1; done
-cleanup  # a recorder still lingering finishes its file on SIGTERM and exits 0
-wait $RECORDER 2>/dev/null
-REC_STATUS=$?
-wait 2>/dev/null
-if [ $REC_STATUS != 0 ]; then
-  echo "local.sh: error: recording incomplete: the recorder exited with status $REC_STATUS" \
-    "($(tail -n 1 "$OUT/logs/recorder.log" 2>/dev/null))" >&2
-  exit 1
-fi
-[ ${#FINISHED[@]} -gt 0 ] || { echo "local.sh: error: every robot was lost" >&2; exit 1; }
-
-# Scored from the recording alone, whoever was lost; the report fails (exit 1, "recording
-# incomplete") if a robot that finished left no finish event in it (the recorder died).
-REPORT=(--out "$OUT" --finished "$(IFS=,; echo "${FINISHED[*]}")")
-[ $QUIET = 1 ] && REPORT+=(--quiet)
-"$BIN/dias-report" "$OUT/run.mcap" "${REPORT[@]}"
+await_robots
+# Scored from the recording alone, whoever was lost (result.json lists them).
+finish_run stop_all

@@ -66,15 +66,10 @@ done
 PERMILLE=$(awk -v p="$LOSS" 'BEGIN { if (p ~ /^[0-9]+(\.[0-9])?$/ && p <= 100) printf "%d", p * 10 + 0.5; else print "bad" }')
 [ "$PERMILLE" != bad ] || die "--udp-loss must be a percentage 0-100 in steps of 0.1, got '$LOSS'"
 
-if [ -z "${DIAS_BIN:-}" ] && command -v dias-agent >/dev/null; then
-  DIAS_BIN="$(dirname "$(command -v dias-agent)")"
-fi
-BIN="${DIAS_BIN:-}"
-[ -n "$BIN" ] || die "dias-agent is not on PATH: install the project (pip install -e .), activate its venv, or set DIAS_BIN"
-PY="$BIN/python3"; [ -x "$PY" ] || PY="$BIN/python"; [ -x "$PY" ] || PY=python3
-for cmd in dias-fieldsim dias-recorder dias-agent dias-report; do
-  [ -x "$BIN/$cmd" ] || die "$BIN/$cmd not found: install the project (pip install -e .) or set DIAS_BIN"
-done
+ME=netns.sh
+# shellcheck source=deploy/swarm-lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/swarm-lib.sh"
+find_bin dias-fieldsim dias-recorder dias-agent dias-report
 
 N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 [ "$N" -le 200 ] || die "at most 200 robots fit this script's /24 network"
@@ -89,7 +84,7 @@ command -v nft >/dev/null || cannot "nft is not installed (apt-get install nftab
 OUT="${OUT:-runs/$RUN}"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
 [ -w "$OUT" ] || die "cannot write to $OUT"
-rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/drops.txt"
+rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/drops.txt" "$OUT/field-memory.json"
 
 # Namespace names must be short and unique to this run.
 TAG="d$$"
@@ -98,23 +93,14 @@ NAMES=(field rec)
 for ((i = 0; i < N; i++)); do NAMES+=("r$i"); done
 NETNS=() PIDS=()
 cleanup() {
-  local pid ns
-  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null; done
-  for _ in $(seq 20); do
-    local alive=0
-    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [ $alive = 0 ] && break
-    sleep 0.2
-  done
-  for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null; done
+  local ns
+  stop_all
   for ns in "${NETNS[@]}"; do ip netns del "$ns" 2>/dev/null; done
   NETNS=() PIDS=()
 }
 trap 'cleanup; exit 130' INT
 trap 'cleanup; exit 143' TERM
 trap 'cleanup' EXIT
-
-say() { [ $QUIET = 1 ] || echo "netns.sh: $*" >&2; }
 
 ip netns add "$HUB" 2>/dev/null || cannot "ip netns add failed (no permission for namespaces here?)"
 NETNS+=("$HUB")
@@ -160,56 +146,29 @@ done
 in_ns() { local ns="$TAG-$1"; shift; ip netns exec "$ns" "$@"; }
 
 in_ns field "$BIN/dias-fieldsim" --run "$RUN" --listen "$FIELD_EP" --zenoh-config "$ZCFG" \
-  --exit-when-done --quiet "${SCEN[@]}" 2>"$OUT/logs/field.log" &
+  --exit-when-done --memory "$OUT/field-memory.json" "${SCEN[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
 in_ns rec "$BIN/dias-recorder" --run "$RUN" --listen "tcp/$(addr 1):7447" \
-  --connect "$FIELD_EP" --zenoh-config "$ZCFG" --out "$OUT/run.mcap" --exit-when-done --quiet \
+  --connect "$FIELD_EP" --zenoh-config "$ZCFG" --out "$OUT/run.mcap" --exit-when-done \
   >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)
-for _ in $(seq 100); do
-  grep -q "recording" "$OUT/logs/recorder.log" 2>/dev/null && break
-  kill -0 $RECORDER 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; exit 1; }
-  sleep 0.1
-done
+await_recorder
 say "run $RUN: $N robots in namespaces $TAG-r0..r$((N - 1)), field on $FIELD_EP, $LOSS% UDP loss"
 
 AGENTS=()
 for ((i = 0; i < N; i++)); do
   me="$(addr $((i + 2))):7447"
   in_ns "r$i" "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/$me" --listen "udp/$me" \
-    "${CONNECT[@]}" --zenoh-config "$ZCFG" --best-effort-gossip --start-timeout "$TIMEOUT" --quiet \
+    "${CONNECT[@]}" --zenoh-config "$ZCFG" --best-effort-gossip --start-timeout "$TIMEOUT" \
     "${SCEN[@]}" "${ALGO[@]}" 2>"$OUT/logs/agent-$i.log" &
   AGENTS+=($!)
   PIDS+=($!)
 done
 
-FINISHED=()
-for ((i = 0; i < N; i++)); do
-  if wait "${AGENTS[$i]}"; then
-    FINISHED+=("$i")
-  else
-    echo "netns.sh: robot $i was lost: $(tail -n 1 "$OUT/logs/agent-$i.log")" >&2
-  fi
-done
+await_robots
 for ((i = 0; i < N; i++)); do
   echo "robot $i: $(in_ns "r$i" nft list chain inet dias input | grep -o 'packets [0-9]*' | head -1) of UDP dropped on input"
 done >"$OUT/drops.txt"
-# the recorder exits by itself once every robot has left; a lingering one finishes its
-# file on SIGTERM and exits 0
-for _ in $(seq 50); do kill -0 $RECORDER 2>/dev/null || break; sleep 0.1; done
-kill -TERM $RECORDER 2>/dev/null
-wait $RECORDER 2>/dev/null
-REC_STATUS=$?
-cleanup
-if [ $REC_STATUS != 0 ]; then
-  echo "netns.sh: error: recording incomplete: the recorder exited with status $REC_STATUS" \
-    "($(tail -n 1 "$OUT/logs/recorder.log" 2>/dev/null))" >&2
-  exit 1
-fi
-[ ${#FINISHED[@]} -gt 0 ] || { echo "netns.sh: error: every robot was lost" >&2; exit 1; }
 [ $QUIET = 1 ] || cat "$OUT/drops.txt" >&2
-
-REPORT=(--out "$OUT" --finished "$(IFS=,; echo "${FINISHED[*]}")")
-[ $QUIET = 1 ] && REPORT+=(--quiet)
-"$BIN/dias-report" "$OUT/run.mcap" "${REPORT[@]}"
+finish_run cleanup

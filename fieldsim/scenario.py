@@ -17,6 +17,7 @@ errors) because a silently wrong scenario wastes a whole batch of runs.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import numbers
 import os
@@ -251,6 +252,13 @@ class Scenario:
         """Write the scenario as JSON in the file format ``load`` reads."""
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         Path(path).write_text(text + "\n", encoding="utf-8")
+
+
+def fingerprint(scenario: Scenario) -> str:
+    """A short hash of everything in the scenario, e.g. so that an edited scenario file
+    is not taken for a finished trial, or a field's memory for another scenario's."""
+    text = json.dumps(scenario.to_dict(), sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def load_json(text: str, origin: str) -> Any:

@@ -62,6 +62,32 @@ class Whereabouts:
         self._last[robot] = (when, where)
         return True
 
+    def to_dict(self) -> dict[str, list]:
+        return {str(i): [t, list(p)] for i, (t, p) in sorted(self._last.items())}
+
+    def restore(self, sensed: object, bounds: tuple) -> None:
+        """The robots' last sensing times and positions from :meth:`to_dict`'s data;
+        ValueError, and nothing changed, unless every robot's entry is sound."""
+        if not isinstance(sensed, dict) or set(sensed) != {str(i) for i in self._last}:
+            raise ValueError("sensed: one entry per robot of the scenario expected")
+        last = {}
+        for key, entry in sensed.items():
+            ok = isinstance(entry, list) and len(entry) == 2 and _is_int(entry[0], 0)
+            ok = ok and isinstance(entry[1], list) and len(entry[1]) == 2
+            ok = ok and all(_in(v, lo, hi) for v, (lo, hi) in zip(entry[1], bounds, strict=True))
+            if not ok:
+                raise ValueError(f"sensed: robot {key}: expected [iteration, [x, y]] on the map")
+            last[int(key)] = (entry[0], (float(entry[1][0]), float(entry[1][1])))
+        self._last = last
+
+
+def _is_int(v: object, lo: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and lo <= v < 2**62
+
+
+def _in(v: object, lo: float, hi: float) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and lo <= v <= hi
+
 
 class FieldService:
     """Request handler over a :class:`GroundTruth`."""
@@ -75,6 +101,24 @@ class FieldService:
         self.issued: set[int] = set()  # source ids handed out by detect
         self.requests = 0
         self.refused = 0
+
+    def memory(self) -> dict:
+        """What the field remembers of the run, as plain data: where and when each robot
+        last sensed, and the source ids handed out.  A field restarted with it
+        (:meth:`recall`) carries the run on; the noise is keyed, so it needs no memory."""
+        return {"sensed": self.whereabouts.to_dict(), "issued": sorted(self.issued)}
+
+    def recall(self, memory: object) -> None:
+        """Take up :meth:`memory`'s data; ValueError, and nothing changed, if it is not
+        sound for this scenario."""
+        if not isinstance(memory, dict) or set(memory) != {"sensed", "issued"}:
+            raise ValueError("expected the keys sensed and issued")
+        issued = memory["issued"]
+        n = len(self.truth.scenario.sources)
+        if not isinstance(issued, list) or not all(_is_int(i, 0) and i < n for i in issued):
+            raise ValueError(f"issued: expected source ids 0-{n - 1}")
+        self.whereabouts.restore(memory["sensed"], self.truth.scenario.map)
+        self.issued = set(issued)
 
     def _allowed(self, msg: Message) -> bool:
         if msg.kind in (MEASURE, DETECT):

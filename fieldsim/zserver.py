@@ -18,9 +18,11 @@ import argparse
 import asyncio
 import contextlib
 import json
+import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 import zenoh
 
@@ -29,10 +31,10 @@ from fieldsim.cli_args import (
     add_scenario_arguments,
     load_scenario,
 )
-from fieldsim.scenario import ScenarioError
+from fieldsim.scenario import ScenarioError, fingerprint, load_json
 from fieldsim.service import MAX_STEP, FieldService, scenario_event
 from swarm import keys, pki
-from swarm.cliutil import run_tool
+from swarm.cliutil import UsageError, one_line, run_tool
 from swarm.codec import decode, encode
 from swarm.messages import REQUEST_KINDS, SIZE_CAPS, InvalidMessage
 from swarm.zsession import (
@@ -72,6 +74,15 @@ def build_parser() -> argparse.ArgumentParser:
         f"from where it last sensed, per iteration; farther requests are refused (default "
         f"{MAX_STEP:g})",
     )
+    p.add_argument(
+        "--memory",
+        type=Path,
+        metavar="FILE",
+        help="keep what the field remembers of the run (where and when each robot last "
+        "sensed, the source ids handed out) in FILE, rewritten after every answer; a field "
+        "restarted with the same FILE, run, scenario and seed carries the run on, and the "
+        "robots wait for it (dias-agent --field-wait)",
+    )
     add_zenoh_arguments(p)
     p.add_argument(
         "--exit-when-done",
@@ -85,10 +96,17 @@ def build_parser() -> argparse.ArgumentParser:
 class FieldServer:
     """Queryables over a FieldService; request handling runs on Zenoh's threads."""
 
-    def __init__(self, session: zenoh.Session, run: str, service: FieldService) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run: str,
+        service: FieldService,
+        memory: FieldMemory | None = None,
+    ) -> None:
         self.session = session
         self.run = run
         self.service = service
+        self.memory = memory
         scenario = service.truth.scenario
         self.bounds = scenario.map
         self.n_robots = scenario.n_robots
@@ -115,6 +133,8 @@ class FieldServer:
                 return
             with self._lock:
                 reply = self.service.handle(msg)
+                if reply is not None and self.memory is not None:
+                    self.memory.save(self.service)
             if reply is None:
                 query.reply_err(b"refused: not where that robot can be")
                 return
@@ -181,12 +201,48 @@ class FieldServer:
         self._declared.clear()
 
 
+class FieldMemory:
+    """The field's memory in a file, bound to its run, scenario and seed: written to a
+    temporary file and renamed over the old one, so a killed field leaves a whole file."""
+
+    def __init__(self, path: Path, run: str, service: FieldService) -> None:
+        self.path = path
+        truth = service.truth
+        self.owner = {"run": run, "scenario": fingerprint(truth.scenario), "seed": truth.seed}
+
+    def load(self, service: FieldService) -> bool:
+        """Take up the file's memory if there is one (True); UsageError if it is unreadable
+        or another run's."""
+        if not self.path.exists():
+            return False
+        origin = f"--memory {self.path}"
+        try:
+            if self.path.stat().st_size > 16 * 2**20:
+                raise UsageError(f"{origin}: larger than 16 MiB")
+            data = load_json(self.path.read_text("utf-8"), origin)
+            if not isinstance(data, dict) or data.get("owner") != self.owner:
+                raise UsageError(f"{origin} is another run's (run, scenario or seed differ)")
+            service.recall(data.get("memory"))
+        except (OSError, UnicodeDecodeError, ScenarioError) as e:
+            raise UsageError(f"{origin}: {one_line(e)}") from None
+        except ValueError as e:
+            raise UsageError(f"{origin}: {e}") from None
+        return True
+
+    def save(self, service: FieldService) -> None:
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(json.dumps({"owner": self.owner, "memory": service.memory()}), "utf-8")
+        os.replace(tmp, self.path)
+
+
 async def serve(args: argparse.Namespace) -> int:
     scenario = load_scenario(args)
     if args.found_radius is not None:
         scenario = scenario.with_found_radius(args.found_radius)
     keys.check_run_name(args.run)
     service = FieldService(scenario, args.seed, args.max_step)  # checks --max-step first
+    memory = None if args.memory is None else FieldMemory(args.memory, args.run, service)
+    resumed = memory is not None and memory.load(service)
     config = config_from_args(args, pki.FIELD_IDENTITY)
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -194,7 +250,7 @@ async def serve(args: argparse.Namespace) -> int:
         loop.add_signal_handler(sig, stop.set)
     session = await asyncio.to_thread(open_session, config)
     warn_if_insecure(args, pki.FIELD_IDENTITY)
-    server = FieldServer(session, args.run, service)
+    server = FieldServer(session, args.run, service, memory)
     seen: set[int] = set()
     alive: set[int] = set()
 
@@ -220,7 +276,8 @@ async def serve(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(
                 f"{PROG}: serving {scenario.name} ({len(scenario.sources)} sources, "
-                f"{scenario.n_robots} robots, seed {args.seed}) for run {args.run}",
+                f"{scenario.n_robots} robots, seed {args.seed}) for run {args.run}"
+                + (f", carrying on from {args.memory}" if resumed else ""),
                 file=sys.stderr,
             )
         await stop.wait()

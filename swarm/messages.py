@@ -47,6 +47,8 @@ REPLY_OF: dict[str, str] = {MEASURE: MEASURE_REPLY, DETECT: DETECT_REPLY, STATUS
 REQUEST_KINDS = frozenset(REPLY_OF)
 REPLY_KINDS = frozenset(REPLY_OF.values())
 ADDRESSED_KINDS = frozenset({SAMPLES})
+PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES)
+"""What a robot reads from its peers; estimates and run events are for observers only."""
 """Kinds that must carry a recipient (``to`` is not None)."""
 
 # Hostile-input limits; generous for the swarm sizes we run, small enough to bound memory.

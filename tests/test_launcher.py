@@ -119,3 +119,37 @@ def test_a_recorder_killed_mid_run_fails_the_run_loudly(tmp_path) -> None:
     assert "recording incomplete" in err
     assert not (out / "result.json").exists()
     assert subprocess.run(["pgrep", "-f", "--", "--run norec"], capture_output=True).returncode == 1
+
+
+def test_a_field_killed_and_restarted_is_waited_for_and_the_run_carries_on(tmp_path) -> None:
+    """SIGKILL the field at iteration 10 and start it again 1.5 s later with the same
+    command line: it takes up its memory file (where each robot last sensed, the ids it
+    handed out), the robots wait for it and carry on, and the run ends as it would have.
+    The noise is keyed by (seed, robot, iteration), so the result is the unbroken run's."""
+    proc, out = _local_until(tmp_path, "fieldless", "dias/fieldless/robot/0/estimate", 10)
+    pid = _pid_of("dias-fieldsim --run fieldless")
+    argv = Path(f"/proc/{pid}/cmdline").read_bytes().rstrip(b"\0").split(b"\0")
+    os.kill(pid, signal.SIGKILL)
+    time.sleep(1.5)
+    with (out / "logs" / "field-restarted.log").open("w") as log:
+        field = subprocess.Popen([a.decode() for a in argv], stderr=log, env=ENV, cwd=os.getcwd())
+    try:
+        _, err = proc.communicate(timeout=180)
+        assert proc.returncode == 0, err
+        assert field.wait(timeout=30) == 0  # --exit-when-done: it left with the robots
+    finally:
+        if field.poll() is None:
+            field.kill()
+    assert "carrying on from" in (out / "logs" / "field-restarted.log").read_text()
+    result = json.loads((out / "result.json").read_text())
+    assert result["all_found"] and not result["robots_lost"]
+    from dias.sim import simulate
+    from fieldsim import paper_trial
+
+    unbroken = simulate(paper_trial("paper3", 0))
+    for key in ("iterations", "trajectories", "sources", "wrmse"):
+        assert result[key] == unbroken[key], key
+    assert (
+        subprocess.run(["pgrep", "-f", "--", "--run fieldless"], capture_output=True).returncode
+        == 1
+    )

@@ -357,6 +357,7 @@ def test_a_dead_peer_is_not_waited_for() -> None:
 
 
 def test_a_dead_field_ends_the_run_with_a_message() -> None:
+    """A field that does not come back within --field-wait ends the robot: exit 1, one line."""
     ports = free_ports(2)
     seed = f"tcp/127.0.0.1:{ports[0]}"
     common = ["--run", "nofield", "--robots", "1"]
@@ -374,6 +375,8 @@ def test_a_dead_field_ends_the_run_with_a_message() -> None:
             seed,
             "-p",
             "timeout=1",
+            "--field-wait",
+            "2",
             "--quiet",
         ]
     )

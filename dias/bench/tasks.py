@@ -7,7 +7,6 @@ keys mean equal runs and the record file can tell what is already done.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import re
 import sys
@@ -22,6 +21,7 @@ from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.bench.authors import authors_entry
 from fieldsim import PAPER_SETS, SETS, Scenario, n_trials, paper_trial
 from fieldsim.paper import authors_results
+from fieldsim.scenario import fingerprint
 from swarm.cliutil import UsageError
 from swarm.loss import LossModel
 
@@ -132,12 +132,6 @@ def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             out[prefix + k] = list(v) if isinstance(v, tuple) else v
     return out
-
-
-def fingerprint(scenario: Scenario) -> str:
-    """A short hash of the scenario, so an edited scenario file is not taken as done."""
-    text = json.dumps(scenario.to_dict(), sort_keys=True, allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def make_key(

@@ -41,12 +41,10 @@ from swarm.geometry import Bounds
 from swarm.loss import LossModel
 from swarm.messages import (
     CONSENSUS,
+    PEER_KINDS,
     REPLY_OF,
     REQUEST_KINDS,
-    SAMPLES,
     SIZE_CAPS,
-    SOURCES,
-    STATE,
     Message,
 )
 from swarm.transport import RobotIdTaken, RobotSpec, SwarmIncomplete, missing_parts
@@ -62,10 +60,14 @@ from swarm.zsession import (
     warn_if_insecure,
 )
 
-CONSUMED = (STATE, SAMPLES, CONSENSUS, SOURCES)
 SETTLE_S = 0.2
 """Pause after the whole swarm is seen (for the peers' subscriptions to settle everywhere)
 and before leaving after a run (for the last puts to leave before the session closes)."""
+FIELD_WAIT_S = 30.0
+"""How long a robot waits, by default, for a field that went away to come back."""
+FIELD_GONE_S = 0.5
+"""After an unanswered request, how long to wait for the field's token to go, which tells a
+field that died (wait for it) from one that did not answer (give up)."""
 
 
 class ZenohTransport(Endpoint):
@@ -87,6 +89,7 @@ class ZenohTransport(Endpoint):
         join_timeout: float = 30.0,
         settle: float = SETTLE_S,
         best_effort_gossip: bool = False,
+        field_wait: float = FIELD_WAIT_S,
     ) -> None:
         super().__init__(robot_id, n_robots, loss or LossModel(), bounds, run=run)
         self.config = config
@@ -102,6 +105,7 @@ class ZenohTransport(Endpoint):
         # Off by default: measured on loopback TCP, Zenoh drops best-effort messages when
         # the machine is loaded, which would make a run depend on the machine's load.
         self.best_effort_gossip = best_effort_gossip
+        self.field_wait = field_wait
         self._gossip: zenoh.Publisher | None = None  # best-effort, declared on first use
         self.membership = asyncio.Event()  # set on every liveliness change
 
@@ -152,7 +156,7 @@ class ZenohTransport(Endpoint):
         """
         loop = asyncio.get_running_loop()
         intake = Intake(loop, self._receive, self.stats)
-        for kind in CONSUMED:
+        for kind in PEER_KINDS:
             self._declared.append(
                 self.session.declare_subscriber(
                     keys.subscription(self.run, kind, self.robot_id),
@@ -247,8 +251,24 @@ class ZenohTransport(Endpoint):
         self.stats.published += 1
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
+        """Ask the field; while it is away (its token gone: killed, or restarting), wait
+        for it to come back, up to ``field_wait`` seconds in all, and ask again.  A
+        request the field refuses, or one that goes unanswered while the field is there,
+        is None at once."""
         if msg.kind not in REQUEST_KINDS:
             raise ValueError(f"{msg.kind!r} is not a request kind")
+        deadline = time.monotonic() + self.field_wait
+        while True:
+            await self._wait_for(lambda: self.field_alive, deadline - time.monotonic())
+            reply = await self._query(msg, timeout)
+            if reply is not None or time.monotonic() >= deadline:
+                return reply
+            # a field killed during the query is noticed at once (its socket closes)
+            await self._wait_for(lambda: not self.field_alive, FIELD_GONE_S)
+            if self.field_alive:
+                return None
+
+    async def _query(self, msg: Message, timeout: float) -> Message | None:
         loop = asyncio.get_running_loop()
         done: asyncio.Future[bytes | None] = loop.create_future()
         replies: list[bytes] = []
@@ -295,12 +315,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "goes over UDP and can really be lost.  Off by default: Zenoh also drops "
         "best-effort messages on a loaded machine, even over TCP",
     )
+    parser.add_argument(
+        "--field-wait",
+        type=float,
+        default=FIELD_WAIT_S,
+        metavar="SECONDS",
+        help="how long to wait for a field that went away (killed, restarting with "
+        f"dias-fieldsim --memory) to come back before giving up (default {FIELD_WAIT_S:g})",
+    )
 
 
 def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
     """``spec``'s transport from the options of :func:`add_arguments`; raises ValueError
     for a bad --run and ZenohSetupError for a bad configuration."""
     run = keys.check_run_name(args.run)
+    if not 0 < args.field_wait <= 86_400:  # also refuses NaN
+        raise ValueError(f"--field-wait must be in (0, 86400] seconds, got {args.field_wait}")
     identity = pki.robot_identity(spec.robot_id)
     config = config_from_args(args, identity)
     warn_if_insecure(args, identity)
@@ -312,5 +342,6 @@ def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
         loss=spec.loss,
         bounds=spec.bounds,
         best_effort_gossip=args.best_effort_gossip,
+        field_wait=args.field_wait,
         join_timeout=spec.join_timeout,
     )
