@@ -16,7 +16,7 @@ from swarm.endpoint import Endpoint
 from swarm.geometry import Bounds
 from swarm.keys import topic
 from swarm.loss import LossModel
-from swarm.messages import FIELD, REQUEST_KINDS, Message, validate
+from swarm.messages import FIELD, PEER_KINDS, REQUEST_KINDS, Message, validate
 from swarm.transport import SwarmIncomplete, missing_parts
 
 Observer = Callable[[Message], None]
@@ -86,6 +86,9 @@ class MemoryBus:
         return robot_id not in self._dead
 
     def _deliver(self, msg: Message, data: bytes) -> None:
+        """To the robots that read it, as a Zenoh robot subscribes only to what it reads."""
+        if msg.kind not in PEER_KINDS:
+            return
         if msg.to is None:
             receivers: Iterable[int] = range(self.n_robots)
         elif 0 <= msg.to < self.n_robots:
