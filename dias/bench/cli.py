@@ -189,7 +189,7 @@ def run_missing(
     if todo:
         with open_records(path) as sink:
             try:
-                _, failures = run_tasks(todo, jobs, sink, quiet)
+                _, failures = run_tasks(todo, jobs, sink, quiet, prog)
             except Interrupted:
                 print(
                     f"{prog}: interrupted; finished trials are kept in {path} "

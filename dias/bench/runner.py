@@ -73,7 +73,7 @@ class Interrupted(Exception):
 
 
 def run_tasks(
-    todo: list[Task], jobs: int, sink, quiet: bool
+    todo: list[Task], jobs: int, sink, quiet: bool, prog: str = PROG
 ) -> tuple[int, list[tuple[Task, BaseException]]]:
     """Run ``todo`` (largest first), writing each record to ``sink`` as it finishes; return
     the number done and the failures."""
@@ -98,7 +98,7 @@ def run_tasks(
             initializer=_worker_init,
         )
     bar = tqdm(
-        total=len(todo), desc=PROG, unit="trial", file=sys.stderr, disable=quiet, smoothing=0.1
+        total=len(todo), desc=prog, unit="trial", file=sys.stderr, disable=quiet, smoothing=0.1
     )
     try:
         if pool is None:

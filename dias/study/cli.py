@@ -25,8 +25,11 @@ EPILOG = """\
 examples:
   dias-study loss --out runs/loss
       DIAS under gossip loss 0-0.8 and t_c 1, 5, 10 on paper3 and the 6- and
-      10-robot swarms, 10 trials each, and the other loss models (about 20
-      minutes on 2 cores)
+      10-robot swarms, 3 trials each, and the other loss models (135 trials,
+      about 20 minutes on 2 cores)
+  dias-study loss --sets swarm10 --trials 20 --losses 0,0.2 --rounds 5 \
+          --models none --out runs/loss-swarm10
+      more trials where it matters: ten robots, 20% gossip loss
   dias-study loss --runtime zenoh --sets paper3 --trials 3 --losses 0,0.2 \
           --rounds 5 --models none --out runs/loss-zenoh
       the same study over real processes, one per robot
@@ -77,18 +80,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="iteration cap per trial (default 400)",
     )
-    s.add_argument("--seed", type=int, default=0, metavar="S", help="noise seed (default 0)")
-    s.add_argument(
-        "-p",
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="another setting for every trial, e.g. -p stop_cover=1.5",
-    )
+    _trial_options(s, "another setting for every trial, e.g. -p stop_cover=1.5")
     add_run_options(s, "runs/stop", "trials.jsonl, stop.md and stop.png", "stop.png")
     _loss_parser(sub)
     return p
+
+
+def _trial_options(s: argparse.ArgumentParser, param_help: str) -> None:
+    """--seed and -p, as every study passes them to its trials."""
+    s.add_argument("--seed", type=int, default=0, metavar="S", help="noise seed (default 0)")
+    s.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NAME=VALUE", help=param_help
+    )
 
 
 def _loss_parser(sub) -> None:
@@ -109,9 +112,7 @@ def _loss_parser(sub) -> None:
         metavar="S,T,...",
         help=f"named sets: {SET_HELP} (default {LOSS_SETS})",
     )
-    s.add_argument(
-        "--trials", default="10", metavar="N|A-B", help="trials of each set (default 10)"
-    )
+    s.add_argument("--trials", default="3", metavar="N|A-B", help="trials of each set (default 3)")
     s.add_argument(
         "--losses",
         default="0,0.2,0.5,0.8",
@@ -135,18 +136,10 @@ def _loss_parser(sub) -> None:
         help="iterations at which the WRMSE is reported (default 20,40)",
     )
     s.add_argument(
-        "--max-iters", type=int, default=200, metavar="N", help="iteration cap (default 200)"
+        "--max-iters", type=int, default=150, metavar="N", help="iteration cap (default 150)"
     )
-    s.add_argument("--seed", type=int, default=0, metavar="S", help="noise seed (default 0)")
     s.add_argument("--loss-seed", type=int, default=0, metavar="S", help="loss seed (default 0)")
-    s.add_argument(
-        "-p",
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="another setting for every trial",
-    )
+    _trial_options(s, "another setting for every trial, e.g. -p gossip_timeout=0.5")
     add_run_options(s, "runs/loss", "trials.jsonl, loss.md, loss.png", "loss.png")
 
 
