@@ -143,52 +143,60 @@ def _loss_parser(sub) -> None:
     add_run_options(s, "runs/loss", "trials.jsonl, loss.md, loss.png", "loss.png")
 
 
-def loss_study(args: argparse.Namespace, command: str) -> int:
-    at = loss._numbers(args.wrmse_at, int, "wrmse-at", 1, args.max_iters)
-    by_point = loss.study_tasks(args)
+def _study(args, groups: dict, name: str, summarise, table, draw, line) -> int:
+    """Run the trials of ``groups`` (a point -> its tasks) not yet in OUT/trials.jsonl,
+    then write OUT/<name>.md (``table``) and OUT/<name>.png (``draw``) from the rows that
+    ``summarise`` makes of every record, and print a ``line`` per row."""
     out = make_out_dir(args.out)
-    tasks = [t for ts in by_point.values() for t in ts]
+    tasks = [t for ts in groups.values() for t in ts]
     ran = run_missing(tasks, out, args.jobs, args.quiet, PROG)
     if isinstance(ran, int):
         return ran
     have, failures = ran
-    rows = loss.summarise(by_point, have, at)
-    (out / "loss.md").write_text(loss.table_md(rows, command, at, args.max_iters), "utf-8")
-    written = [out / "loss.md"]
+    rows = summarise(have)
+    (out / f"{name}.md").write_text(table(rows), encoding="utf-8")
+    written = [out / f"{name}.md"]
     if not args.no_figure and rows:
-        loss.figure(rows, out / "loss.png")
-        written.append(out / "loss.png")
+        draw(rows, out / f"{name}.png")
+        written.append(out / f"{name}.png")
     for r in rows:
-        print(
+        print(line(r))
+    print(f"wrote {', '.join(map(str, written))}")
+    return report_failures(failures, PROG)
+
+
+def loss_study(args: argparse.Namespace, command: str) -> int:
+    at = loss._numbers(args.wrmse_at, int, "wrmse-at", 1, args.max_iters)
+    by_point = loss.study_tasks(args)
+    return _study(
+        args,
+        by_point,
+        "loss",
+        lambda have: loss.summarise(by_point, have, at),
+        lambda rows: loss.table_md(rows, command, at, args.max_iters),
+        loss.figure,
+        lambda r: (
             f"{r.set} {r.point.label} t_c={r.point.rounds}: found all in {r.found_all}/"
             f"{r.trials}, {r.iterations:.1f} iterations ({r.vs_lossless:.2f}x lossless), "
             f"c_k disagreement left {r.c_k:.3f}"
-        )
-    print(f"wrote {', '.join(map(str, written))}")
-    return report_failures(failures, PROG)
+        ),
+    )
 
 
 def stop_study(args: argparse.Namespace, command: str) -> int:
     by_beta = stop.study_tasks(args)
-    out = make_out_dir(args.out)
-    tasks = [t for ts in by_beta.values() for t in ts]
-    ran = run_missing(tasks, out, args.jobs, args.quiet, PROG)
-    if isinstance(ran, int):
-        return ran
-    have, failures = ran
-    rows = stop.summarise(by_beta, have, args.max_iters)
-    (out / "stop.md").write_text(stop.table_md(rows, command, args.max_iters), encoding="utf-8")
-    written = [out / "stop.md"]
-    if not args.no_figure and rows:
-        stop.figure(rows, out / "stop.png")
-        written.append(out / "stop.png")
-    for r in rows:
-        print(
+    return _study(
+        args,
+        by_beta,
+        "stop",
+        lambda have: stop.summarise(by_beta, have, args.max_iters),
+        lambda rows: stop.table_md(rows, command, args.max_iters),
+        stop.figure,
+        lambda r: (
             f"stop_beta={r.beta:g} {r.group}: {r.missed}/{r.trials} stopped with a source "
             f"missed, {r.capped} reached the cap, mean overrun {r.overrun:.1f}"
-        )
-    print(f"wrote {', '.join(map(str, written))}")
-    return report_failures(failures, PROG)
+        ),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
