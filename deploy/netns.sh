@@ -144,11 +144,14 @@ for ((i = 0; i < N; i++)); do
 done
 
 in_ns() { local ns="$TAG-$1"; shift; ip netns exec "$ns" "$@"; }
+# for a background process (`start_in NAME cmd... &`): the subshell becomes the process, so
+# $! is its pid and stop_all reaches it, not a shell waiting for it
+start_in() { local ns="$TAG-$1"; shift; exec ip netns exec "$ns" "$@"; }
 
-in_ns field "$BIN/dias-fieldsim" --run "$RUN" --listen "$FIELD_EP" --zenoh-config "$ZCFG" \
+start_in field "$BIN/dias-fieldsim" --run "$RUN" --listen "$FIELD_EP" --zenoh-config "$ZCFG" \
   --exit-when-done --memory "$OUT/field-memory.json" "${SCEN[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
-in_ns rec "$BIN/dias-recorder" --run "$RUN" --listen "tcp/$(addr 1):7447" \
+start_in rec "$BIN/dias-recorder" --run "$RUN" --listen "tcp/$(addr 1):7447" \
   --connect "$FIELD_EP" --zenoh-config "$ZCFG" --out "$OUT/run.mcap" --exit-when-done \
   >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
@@ -159,7 +162,7 @@ say "run $RUN: $N robots in namespaces $TAG-r0..r$((N - 1)), field on $FIELD_EP,
 AGENTS=()
 for ((i = 0; i < N; i++)); do
   me="$(addr $((i + 2))):7447"
-  in_ns "r$i" "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/$me" --listen "udp/$me" \
+  start_in "r$i" "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/$me" --listen "udp/$me" \
     "${CONNECT[@]}" --zenoh-config "$ZCFG" --best-effort-gossip --start-timeout "$TIMEOUT" \
     "${SCEN[@]}" "${ALGO[@]}" 2>"$OUT/logs/agent-$i.log" &
   AGENTS+=($!)

@@ -36,7 +36,7 @@ from fieldsim.service import MAX_STEP, FieldService, scenario_event
 from swarm import keys, pki
 from swarm.cliutil import UsageError, one_line, run_tool
 from swarm.codec import decode, encode
-from swarm.messages import REQUEST_KINDS, SIZE_CAPS, InvalidMessage
+from swarm.messages import REQUEST_KINDS, SIZE_CAPS, STATUS, InvalidMessage
 from swarm.zsession import (
     ENCODING,
     ZenohSetupError,
@@ -133,8 +133,8 @@ class FieldServer:
                 return
             with self._lock:
                 reply = self.service.handle(msg)
-                if reply is not None and self.memory is not None:
-                    self.memory.save(self.service)
+                if reply is not None and self.memory is not None and kind != STATUS:
+                    self.memory.save(self.service)  # status changes nothing remembered
             if reply is None:
                 query.reply_err(b"refused: not where that robot can be")
                 return

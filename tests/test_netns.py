@@ -9,6 +9,7 @@ import json
 import re
 import shutil
 import subprocess
+import time
 import uuid
 from pathlib import Path
 
@@ -77,6 +78,40 @@ def test_a_trial_across_namespaces_with_20_percent_udp_loss(tmp_path: Path) -> N
     left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
     assert "-hub" not in left and "-r0" not in left, left
     procs = subprocess.run(["pgrep", "-f", "--run netns-test"], capture_output=True, text=True)
+    assert procs.stdout.strip() == "", procs.stdout
+
+
+@pytest.mark.skipif(WHY_NOT is not None, reason=str(WHY_NOT))
+def test_sigterm_mid_run_leaves_no_namespace_and_no_process(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [
+            "bash",
+            str(NETNS),
+            "--set",
+            "paper3",
+            "--trial",
+            "0",
+            "--run",
+            "netns-term",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    assert proc.stderr is not None
+    for line in proc.stderr:  # the robots start right after this line
+        if "robots in namespaces" in line:
+            break
+    time.sleep(2.0)
+    proc.terminate()
+    assert proc.wait(timeout=60) == 143
+    time.sleep(1.0)
+    left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert "-hub" not in left and "-r0" not in left, left
+    procs = subprocess.run(["pgrep", "-f", "--run netns-term"], capture_output=True, text=True)
     assert procs.stdout.strip() == "", procs.stdout
 
 

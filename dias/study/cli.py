@@ -26,7 +26,7 @@ examples:
   dias-study loss --out runs/loss
       DIAS under gossip loss 0-0.8 and t_c 1, 5, 10 on paper3 and the 6- and
       10-robot swarms, 3 trials each, and the other loss models (135 trials,
-      about 20 minutes on 2 cores)
+      about 8 minutes on 2 cores)
   dias-study loss --sets swarm10 --trials 20 --losses 0,0.2 --rounds 5 \
           --models none --out runs/loss-swarm10
       more trials where it matters: ten robots, 20% gossip loss
