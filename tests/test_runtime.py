@@ -167,7 +167,7 @@ def test_duplicate_and_out_of_range_ids(tmp_path) -> None:
         ]
     )
     try:
-        time.sleep(2.0)
+        wait_for_token(seed, "dup", 0)  # a fixed sleep was too short on a loaded machine
         second = subprocess.run(
             [
                 str(BIN / "dias-agent"),
@@ -303,6 +303,20 @@ def test_third_party_client_watches_the_swarm(tmp_path) -> None:
         stop(field)
     for key in ("dias/watch/robot/0/state", "dias/watch/robot/0/estimate", "dias/watch/field/run"):
         assert key in seen, key
+
+
+def wait_for_token(seed: str, run: str, who: int | str, seconds: float = 30) -> None:
+    """Until ``who`` (a robot id or "field") holds its liveliness token in ``run``."""
+    session = zenoh.open(make_config(connect=[seed]))
+    try:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            if any(r.ok is not None for r in session.liveliness().get(f"dias/{run}/alive/{who}")):
+                return
+            time.sleep(0.1)
+        raise AssertionError(f"{who} of run {run} never held its token")
+    finally:
+        session.close()
 
 
 def wait_for_requests(seed: str, run: str, n: int, seconds: float = 60) -> None:
