@@ -18,7 +18,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-import zenoh
+from zenoh_waits import wait_for_requests, wait_for_token
 
 from agent.settings import Settings
 from dias.sim import simulate
@@ -26,7 +26,6 @@ from fieldsim import paper_trial
 from swarm.codec import decode
 from swarm.mcaplog import read_mcap
 from swarm.messages import run_event_info
-from swarm.zsession import make_config
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
@@ -303,38 +302,6 @@ def test_third_party_client_watches_the_swarm(tmp_path) -> None:
         stop(field)
     for key in ("dias/watch/robot/0/state", "dias/watch/robot/0/estimate", "dias/watch/field/run"):
         assert key in seen, key
-
-
-def wait_for_token(seed: str, run: str, who: int | str, seconds: float = 30) -> None:
-    """Until ``who`` (a robot id or "field") holds its liveliness token in ``run``."""
-    session = zenoh.open(make_config(connect=[seed]))
-    try:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            if any(r.ok is not None for r in session.liveliness().get(f"dias/{run}/alive/{who}")):
-                return
-            time.sleep(0.1)
-        raise AssertionError(f"{who} of run {run} never held its token")
-    finally:
-        session.close()
-
-
-def wait_for_requests(seed: str, run: str, n: int, seconds: float = 60) -> None:
-    """Until the field has answered ``n`` requests (asked through its JSON info queryable)."""
-    session = zenoh.open(make_config(connect=[seed]))
-    try:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            for reply in session.get(f"dias/{run}/field/info", timeout=1.0):
-                if (
-                    reply.ok is not None
-                    and json.loads(reply.ok.payload.to_bytes())["requests"] >= n
-                ):
-                    return
-            time.sleep(0.1)
-        raise AssertionError(f"the field of run {run} did not reach {n} requests")
-    finally:
-        session.close()
 
 
 def test_a_dead_peer_is_not_waited_for() -> None:
