@@ -42,6 +42,14 @@ def _why_not() -> str | None:
 WHY_NOT = _why_not()
 
 
+def _assert_nothing_left(run: str) -> None:
+    """No namespace of a netns.sh run and no process of ``run`` remain."""
+    left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert "-hub" not in left and "-r0" not in left, left
+    procs = subprocess.run(["pgrep", "-f", f"--run {run}"], capture_output=True, text=True)
+    assert procs.stdout.strip() == "", procs.stdout
+
+
 @pytest.mark.skipif(WHY_NOT is not None, reason=str(WHY_NOT))
 def test_a_trial_across_namespaces_with_20_percent_udp_loss(tmp_path: Path) -> None:
     out = tmp_path / "run"
@@ -75,10 +83,7 @@ def test_a_trial_across_namespaces_with_20_percent_udp_loss(tmp_path: Path) -> N
     assert result["consensus"]["c_k"]["remaining"] > 0.0
     # the seeded rule was off: every loss was the network's
     assert all(c["lost"] == 0 for c in result["traffic"].values())
-    left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
-    assert "-hub" not in left and "-r0" not in left, left
-    procs = subprocess.run(["pgrep", "-f", "--run netns-test"], capture_output=True, text=True)
-    assert procs.stdout.strip() == "", procs.stdout
+    _assert_nothing_left("netns-test")
 
 
 @pytest.mark.skipif(WHY_NOT is not None, reason=str(WHY_NOT))
@@ -109,10 +114,7 @@ def test_sigterm_mid_run_leaves_no_namespace_and_no_process(tmp_path: Path) -> N
     proc.terminate()
     assert proc.wait(timeout=60) == 143
     time.sleep(1.0)
-    left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
-    assert "-hub" not in left and "-r0" not in left, left
-    procs = subprocess.run(["pgrep", "-f", "--run netns-term"], capture_output=True, text=True)
-    assert procs.stdout.strip() == "", procs.stdout
+    _assert_nothing_left("netns-term")
 
 
 def test_netns_refuses_bad_input_before_anything_starts(tmp_path: Path) -> None:
