@@ -138,12 +138,21 @@ cat >"$ZCFG" <<'JSON'
   transport: { unicast: { max_links: 2 } } }
 JSON
 FIELD_EP="tcp/$(addr 0):7447"
-CONNECT=(--connect "$FIELD_EP")
-for ((i = 0; i < N; i++)); do
-  CONNECT+=(--connect "tcp/$(addr $((i + 2))):7447" --connect "udp/$(addr $((i + 2))):7447")
-done
 
 in_ns() { local ns="$TAG-$1"; shift; ip netns exec "$ns" "$@"; }
+# Until namespace NAME reaches TCP port 7447 at ADDR (bounded): a robot that cannot reach
+# the field is a broken link, said here with its namespace's state, not 30 s later as a
+# robot that "gave up waiting".
+reaches() { # NAME ADDR
+  local _
+  for _ in $(seq 50); do
+    in_ns "$1" timeout 1 bash -c "exec 3<>/dev/tcp/$2/7447" 2>/dev/null && return 0
+    sleep 0.2
+  done
+  { ip -n "$TAG-$1" addr; ip -n "$HUB" link; } >"$OUT/logs/link-$1.txt" 2>&1
+  echo "$ME: error: namespace $TAG-$1 cannot reach $2:7447 (its links: $OUT/logs/link-$1.txt)" >&2
+  return 1
+}
 # for a background process (`start_in NAME cmd... &`): the subshell becomes the process, so
 # $! is its pid and stop_all reaches it, not a shell waiting for it
 start_in() { local ns="$TAG-$1"; shift; exec ip netns exec "$ns" "$@"; }
@@ -157,11 +166,18 @@ start_in rec "$BIN/dias-recorder" --run "$RUN" --listen "tcp/$(addr 1):7447" \
 RECORDER=$!
 PIDS+=($RECORDER)
 await_recorder
+for ((i = 0; i < N; i++)); do reaches "r$i" "$(addr 0)" || exit 1; done
 say "run $RUN: $N robots in namespaces $TAG-r0..r$((N - 1)), field on $FIELD_EP, $LOSS% UDP loss"
 
+# Robot i connects to the field and to the robots below it, over TCP and UDP: one opener
+# per pair (no two sides racing to open the same pair's links), none to itself.
 AGENTS=()
 for ((i = 0; i < N; i++)); do
   me="$(addr $((i + 2))):7447"
+  CONNECT=(--connect "$FIELD_EP")
+  for ((j = 0; j < i; j++)); do
+    CONNECT+=(--connect "tcp/$(addr $((j + 2))):7447" --connect "udp/$(addr $((j + 2))):7447")
+  done
   start_in "r$i" "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "tcp/$me" --listen "udp/$me" \
     "${CONNECT[@]}" --zenoh-config "$ZCFG" --best-effort-gossip --start-timeout "$TIMEOUT" \
     "${SCEN[@]}" "${ALGO[@]}" 2>"$OUT/logs/agent-$i.log" &

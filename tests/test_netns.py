@@ -73,7 +73,8 @@ def test_a_trial_across_namespaces_with_20_percent_udp_loss(tmp_path: Path) -> N
         timeout=300,
         env=ENV,
     )
-    assert proc.returncode == 0, proc.stderr
+    logs = "".join(f"--- {f.name}\n{f.read_text()}" for f in sorted((out / "logs").glob("*")))
+    assert proc.returncode == 0, proc.stderr + logs
     result = json.loads((out / "result.json").read_text())
     assert result["all_found"] and not result["robots_lost"]
     drops = [int(n) for n in re.findall(r"packets (\d+)", (out / "drops.txt").read_text())]
