@@ -21,6 +21,7 @@ One iteration, in lockstep with the peers (each phase has a deadline):
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -101,6 +102,7 @@ class Brain:
         self.decision_ms: list[float] = []
         self.mode = "warmup"
         self._asked_status: tuple[list[int], frozenset[int]] | None = None
+        self._members: frozenset[int] = frozenset()  # who took part in the last iteration
         self._all_done = False
         self.view = _View(self)
         policy.attach(self.view)
@@ -111,11 +113,16 @@ class Brain:
         return self.grid.from_unit(self.state[:2])
 
     # -- Algorithm 1 -------------------------------------------------------------
-    async def run(self, max_iters: int) -> int:
-        """Iterate until the supervisor says every source is found or ``max_iters``; returns t."""
-        for t in range(max_iters):
+    async def run(self, max_iters: int, start: int = 0, period: float = 0.0) -> int:
+        """Iterate from ``start`` (a rejoin: the iteration it joins at) until the supervisor
+        says every source is found or ``max_iters``; returns the iterations run to.  Each
+        iteration lasts at least ``period`` seconds (a controller's fixed rate)."""
+        for t in range(start, max_iters):
+            began = time.monotonic()
             if await self.iterate(t):
                 return t + 1
+            if period > 0:
+                await asyncio.sleep(began + period - time.monotonic())
         return max_iters
 
     async def iterate(self, t: int) -> bool:
@@ -170,8 +177,11 @@ class Brain:
                 },
             )
         )
-        peers = self.transport.alive() - {self.id}
-        got = await self.transport.collect("state", t, 0, peers, self.settings.timeout)
+        members = self.transport.members(t)
+        for j in members - self._members:  # a peer back from a restart has lost ours
+            self.samples.sent.pop(j, None)
+        self._members = members
+        got = await self.transport.collect("state", t, 0, members, self.settings.timeout)
         with self.clock:
             self.positions = {self.id: self.position}
             self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
@@ -198,7 +208,7 @@ class Brain:
         ``share_samples = "all"`` (a centralised baseline) instead gets every own sample
         sent to every peer, once, so all robots hold the same data.
         """
-        peers = sorted(self.transport.alive() - {self.id})
+        peers = sorted(self.transport.members(t) - {self.id})
         if not peers:
             return
         own = np.array(self.samples.own)
@@ -348,13 +358,12 @@ class Brain:
 
     async def finished(self, t: int) -> bool:
         """With ``stop=self``, whether the swarm agreed that nothing is left.  Otherwise ask
-        the supervisor whether the swarm has found every source, but only when that may
-        have changed: when this robot's known sources changed, or a peer left (peers leave
-        when told that the run is over, so a robot that lost their last declaration
-        learns it then), so an unchanged picture needs no round trip."""
+        the supervisor whether every source is found, but only when that may have changed:
+        this robot's known sources or the members changed (peers leave when told that the
+        run is over, so a robot that lost their last declaration learns it then)."""
         if self.settings.stop == "self":
             return self._all_done
-        asked = (sorted(self.known), self.transport.alive())
+        asked = (sorted(self.known), self.transport.members(t))
         if asked == self._asked_status:
             return False
         body = await self._ask_field("status", t, {"known": asked[0]})

@@ -7,7 +7,9 @@ line and opens the robot's :class:`~swarm.transport.Transport`.  The process
 joins the swarm (``async with``), waits until every robot and the field are
 alive, then runs in lockstep with a deadline on every phase, so a dead peer or
 a dead field is noticed, never waited for forever.  It sees only the
-scenario's map and its own start; the sources live with the field.
+scenario's map and its own start; the sources live with the field.  A robot
+restarted mid-run with ``--rejoin`` joins the running swarm instead
+(agent.rejoin).
 
 Exit status: 0 when the run finished, 1 when it failed (the swarm or the
 field did not show up, or the field stopped answering), 2 for bad input, 130
@@ -36,6 +38,7 @@ from agent.cli_args import (
 )
 from agent.params import tunables
 from agent.policies import make_policy
+from agent.rejoin import rejoin
 from agent.runinfo import RunInputs, finish_event, start_event
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from fieldsim.scenario import ScenarioError
@@ -54,6 +57,17 @@ def start_timeout(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
+    return value
+
+
+def period(text: str) -> float:
+    """--period: a finite number of seconds, 0 to 3600 (checked when parsing)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and 0 <= value <= 3600):
+        raise argparse.ArgumentTypeError(f"must be 0 to 3600 seconds, got {text}")
     return value
 
 
@@ -116,6 +130,22 @@ def build_parser(backend=None) -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="how long to wait for every robot and the field to appear (default 30)",
     )
+    p.add_argument(
+        "--period",
+        type=period,
+        default=0.0,
+        metavar="SECONDS",
+        help="the robot's control period: each iteration lasts at least this long, as on a "
+        "robot whose controller runs at a fixed rate; it changes when things happen, never "
+        "what is decided (default 0: as fast as the swarm can)",
+    )
+    p.add_argument(
+        "--rejoin",
+        action="store_true",
+        help="this robot was restarted during a run (it died, or was killed): join the "
+        "running swarm with the same --id and options, at where the field says it is, a "
+        "few iterations on, instead of waiting for a whole swarm to start",
+    )
     p.add_argument("--quiet", action="store_true", help="no log lines on stderr")
     p.add_argument(
         "--check",
@@ -147,15 +177,21 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
     joined = time.monotonic()  # one --start-timeout for joining and waiting together
     try:
         async with transport:
-            log(f"waiting for {n} robots and the field of {transport.label}")
-            left = args.start_timeout - (time.monotonic() - joined)
+            left = max(0.0, args.start_timeout - (time.monotonic() - joined))
+            first, position = 0, scenario.robot_starts[args.id]
             try:
-                await transport.wait_for_swarm(max(0.0, left))
+                if args.rejoin:
+                    log(f"rejoining {transport.label}")
+                    first, position = await rejoin(transport, args.id, settings.timeout, left)
+                    log(f"rejoined at iteration {first}, at ({position[0]:g}, {position[1]:g})")
+                else:
+                    log(f"waiting for {n} robots and the field of {transport.label}")
+                    await transport.wait_for_swarm(left)
             except SwarmIncomplete as e:
                 raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
             brain = Brain(
                 args.id,
-                scenario.robot_starts[args.id],
+                position,
                 scenario.map,
                 transport,
                 policy,
@@ -178,14 +214,14 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
             )
             started = time.perf_counter()
             with threadpool_limits(limits=1):
-                iterations = await brain.run(args.max_iters)
+                iterations = await brain.run(args.max_iters, first, args.period)
             await transport.publish(finish_event(args.id, iterations, transport.stats))
             wall = time.perf_counter() - started
             st = transport.stats
             log(
                 f"finished after {iterations} iterations in {wall:.1f} s "
-                f"({iterations / wall:.1f} it/s); dropped {st.invalid} invalid, {st.forged} "
-                f"forged, {st.duplicates} duplicate, {st.out_of_window} out-of-window, "
+                f"({(iterations - first) / wall:.1f} it/s); dropped {st.invalid} invalid, "
+                f"{st.forged} forged, {st.duplicates} duplicate, {st.out_of_window} out-of-window, "
                 f"{st.oversized} oversized and {st.overflow} overflow messages; "
                 f"sources known: {sorted(brain.known)}"
             )

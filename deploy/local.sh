@@ -28,6 +28,8 @@ scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sourc
 algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE  --preset NAME
 robustness:              --loss P  --loss-seed S  --loss-kinds K,K  --loss-burst ENTER,LEAVE
                          --loss-outage A,B,T0,T1   (seeded loss, as dias-sim)
+pace:                    --period SECONDS  each robot's iteration lasts at least this long,
+                         as on robots whose controllers run at a fixed rate (default 0)
 security:                default: mutual TLS with a fresh CA in DIR/certs (dias-certs) and
                          the access rules of docs/security.md
                          --certs CERTS  use these certificates instead of fresh ones
@@ -61,7 +63,7 @@ while [ $# -gt 0 ]; do
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2")
       case "$2" in found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;; esac
       shift 2 ;;
-    --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage)
+    --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage|--period)
       [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
     --out) [ $# -ge 2 ] || die "--out needs a value"; OUT="$2"; shift 2 ;;
     --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;

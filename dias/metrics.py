@@ -1,10 +1,10 @@
 """Scoring a run from the messages its robots published.
 
 :class:`RunLog` is an observer: it sees every ``estimate`` and ``sources``
-message, and each robot's ``finish`` event with its transport's counters,
-whether from the memory bus or from a recording, and computes the paper's
-metrics from them alone.  Ground truth enters only at
-scoring time, through the scenario.
+message, each robot's ``finish`` event with its transport's counters and the
+``join`` of a robot restarted mid-run, whether from the memory bus or from a
+recording, and computes the paper's metrics from them alone.  Ground truth
+enters only at scoring time, through the scenario.
 """
 
 from __future__ import annotations
@@ -17,7 +17,15 @@ import numpy as np
 from agent.estimate.grid import Grid
 from dias.disagreement import ConsensusLog
 from fieldsim.scenario import Scenario
-from swarm.messages import RUN, InvalidMessage, Message, run_event_info, unpack_array, unpack_mask
+from swarm.messages import (
+    JOIN,
+    RUN,
+    InvalidMessage,
+    Message,
+    run_event_info,
+    unpack_array,
+    unpack_mask,
+)
 from swarm.transport import TransportStats
 
 
@@ -48,6 +56,7 @@ class RunLog:
         self.declared: dict[int, tuple[int, int, tuple[float, float]]] = {}  # id -> (t, robot, pos)
         self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
         self.consensus = ConsensusLog()
+        self.joins: set[tuple[int, int]] = set()  # (robot, iteration it rejoined at)
 
     def __call__(self, msg: Message) -> None:
         self.consensus(msg)
@@ -66,6 +75,8 @@ class RunLog:
                 prev = self.declared.get(int(i))
                 if prev is None or (msg.t, msg.sender) < prev[:2]:
                     self.declared[int(i)] = (msg.t, msg.sender, tuple(p))
+        elif msg.kind == JOIN and 0 <= msg.sender < self.n_robots:
+            self.joins.add((msg.sender, msg.t))
         elif msg.kind == RUN and msg.body["event"] == "finish" and 0 <= msg.sender < self.n_robots:
             try:
                 stats = run_event_info(msg).get("stats")
@@ -136,8 +147,17 @@ class RunLog:
                 for r in robots
                 if r not in self.traffic
             ],
+            "robots_rejoined": [
+                {"robot": r, "lost_at": self._last_seen(r, at), "at": at}
+                for r, at in sorted(self.joins)
+            ],
             "timing": {"decision_ms": decision_ms},
         }
+
+    def _last_seen(self, robot: int, before: int) -> int:
+        """The iteration after ``robot``'s last estimate before ``before`` (0 if none)."""
+        seen = [t for t in self.estimates if t < before and robot in self.estimates[t]]
+        return max(seen) + 1 if seen else 0
 
 
 def _counters(stats: dict) -> dict[str, int]:

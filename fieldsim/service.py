@@ -1,4 +1,4 @@
-"""The field's side of the wire: answers measure, detect and status requests.
+"""The field's side of the wire: answers measure, detect, status and locate requests.
 
 This is the only code that holds ground truth.  The in-process swarm calls
 :meth:`FieldService.handle` directly through the memory bus; the
@@ -9,6 +9,10 @@ robot gets the same answers, bit for bit, from either.
 whether the swarm has found every source (each one handed out by ``detect``
 to some robot), so every robot stops at the same iteration, also one that
 missed a peer's declaration.  A robot uses it only to stop, never to decide.
+
+``locate`` is for a robot restarted mid-run (``dias-agent --rejoin``): the world
+tells it where it is, where it last sensed, as a real robot's localisation would,
+and the swarm's latest iteration, so that it can announce when it joins in.
 
 The field is the physical world, so it refuses what the world would not allow
 (and counts it, in :attr:`FieldService.refused`):
@@ -28,7 +32,7 @@ import math
 from fieldsim.scenario import Scenario
 from fieldsim.truth import GroundTruth
 from swarm.geometry import Point
-from swarm.messages import DETECT, FIELD, MEASURE, STATUS, Message, run_event
+from swarm.messages import DETECT, FIELD, LOCATE, MEASURE, STATUS, Message, run_event
 
 MAX_STEP = 0.25
 """Default speed bound: a robot moves at most this fraction of the map's larger side per
@@ -61,6 +65,14 @@ class Whereabouts:
             return False
         self._last[robot] = (when, where)
         return True
+
+    def last(self, robot: int) -> tuple[int, Point]:
+        """When and where ``robot`` last sensed (iteration 0 at its start if never)."""
+        return self._last[robot]
+
+    def latest(self) -> int:
+        """The latest time any robot sensed at: where the swarm is."""
+        return max(t for t, _ in self._last.values())
 
     def to_dict(self) -> dict[str, list]:
         return {str(i): [t, list(p)] for i, (t, p) in sorted(self._last.items())}
@@ -150,6 +162,11 @@ class FieldService:
             )
         elif msg.kind == "status":
             reply = {"all_found": self.truth.all_found(sorted(self.issued))}
+        elif msg.kind == LOCATE:
+            reply = {
+                "position": self.whereabouts.last(msg.sender)[1],
+                "t": self.whereabouts.latest(),
+            }
         else:
             return None
         return Message(f"{msg.kind}_reply", FIELD, msg.t, msg.r, to=msg.sender, body=reply)

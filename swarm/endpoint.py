@@ -9,6 +9,9 @@ tombstone there.  The memory
 bus and the Zenoh transport both deliver bytes here, so a message means the
 same thing, is dropped for the same reasons and is lost by the same rule in
 both bodies.
+
+A ``join`` message is control, like a liveliness token: it is never lost by the rule
+and only records from which iteration its sender takes part again (:meth:`members`).
 """
 
 from __future__ import annotations
@@ -20,8 +23,11 @@ from swarm.geometry import Bounds
 from swarm.inbox import Inbox
 from swarm.keys import check_run_name, check_topic, kind_of
 from swarm.loss import LossModel
-from swarm.messages import REPLY_OF, REQUEST_KINDS, SIZE_CAPS, InvalidMessage, Message
+from swarm.messages import JOIN, REPLY_OF, REQUEST_KINDS, SIZE_CAPS, InvalidMessage, Message
 from swarm.transport import TransportStats
+
+NEVER = 2**63
+"""The iteration from which a lost robot that has not announced a join takes part."""
 
 
 class Endpoint:
@@ -43,6 +49,8 @@ class Endpoint:
         self.bounds = bounds
         self.stats = TransportStats()
         self.inbox = Inbox(owner=robot_id, stats=self.stats, window=window)
+        self._joins: dict[int, int] = {}  # robot -> first iteration it takes part in again
+        self.running = False  # the swarm has formed (or we rejoined it): a robot gone is lost
 
     def _decode(self, data: bytes) -> Message | None:
         try:
@@ -82,6 +90,9 @@ class Endpoint:
             # a robot never hears itself: a message in its name is someone else's
             self.stats.forged += 1
             return
+        if msg.kind == JOIN:
+            self._joins[msg.sender] = msg.t
+            return
         if self.inbox.is_ahead(msg.t):  # before the loss rule, which may follow a chain to t
             self.stats.out_of_window += 1
             return
@@ -92,6 +103,22 @@ class Endpoint:
 
     def alive(self) -> frozenset[int]:  # pragma: no cover - overridden
         raise NotImplementedError
+
+    def members(self, t: int) -> frozenset[int]:
+        """The live robots that take part in iteration ``t``: every live one, except that a
+        robot once lost (:meth:`lost`) takes part again only from the iteration its ``join``
+        message names, so that no robot waits for a restarted peer before it is in step."""
+        return frozenset(j for j in self.alive() if self._joins.get(j, 0) <= t)
+
+    def lost(self, robot: int) -> None:
+        """``robot`` left the running swarm: it is no member until it announces a join."""
+        self._joins[robot] = NEVER
+
+    def resume_at(self, t: int) -> None:
+        """This robot takes part from iteration ``t`` of a running swarm (a rejoin): its
+        inbox takes the messages of iterations t - 1 and t from now on."""
+        self.inbox.resume_at(t)
+        self.running = True
 
     async def collect(
         self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float

@@ -138,6 +138,13 @@ class Inbox:
             for key in [k for k in store if self._is_stale(k[1])]:
                 del store[key]
 
+    def resume_at(self, t: int) -> None:
+        """Count as at iteration ``t - 2``, as a robot that joins a running swarm at ``t``
+        (it waits for its peers at t - 1 first): what the peers send from then on is in the
+        window, what they sent before is stale."""
+        if t >= 2:
+            self._advance(t - 2)
+
     async def gather(
         self,
         kind: str,

@@ -9,9 +9,11 @@ key                                         what
 ``dias/<run>/robot/<id>/sources``           the sources robot ``<id>`` knows of
 ``dias/<run>/robot/<id>/estimate``          GP mean in its cell, mode (observers)
 ``dias/<run>/robot/<id>/run``               start and finish of robot ``<id>``
+``dias/<run>/robot/<id>/join``              robot ``<id>``, restarted, takes part again
+                                            from the message's iteration
 ``dias/<run>/field/run``                    the scenario, published by the field
-``dias/<run>/field/<request>/<id>``         robot ``<id>``'s measure, detect or status
-                                            query to the field
+``dias/<run>/field/<request>/<id>``         robot ``<id>``'s measure, detect, status or
+                                            locate query to the field
 ``dias/<run>/field/info``                   the field's status for the supervisor, JSON
 ``dias/<run>/alive/<id>``                   liveliness token of robot ``<id>``
 ``dias/<run>/alive/field``                  liveliness token of the field

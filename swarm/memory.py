@@ -30,7 +30,7 @@ class MemoryBus:
     """Shared medium for robots ``0..n_robots-1``; endpoints exist from construction, so no
     message is missed by a brain that starts late.
 
-    ``field_handler`` answers measure/detect/status requests (None: no field server).
+    ``field_handler`` answers the field requests (None: no field server).
     ``bounds`` is passed to every receiver's validation (off-map positions are invalid).
     """
 

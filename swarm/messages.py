@@ -21,7 +21,7 @@ from swarm.geometry import Bounds, on_map
 SCHEMA_VERSION = 1
 
 FIELD = -1
-"""Sender id of the field server (the simulated environment answering measure/detect/status)."""
+"""Sender id of the field server (the simulated environment answering the requests)."""
 
 # Message kinds.
 STATE = "state"
@@ -35,6 +35,10 @@ DETECT = "detect"
 DETECT_REPLY = "detect_reply"
 STATUS = "status"
 STATUS_REPLY = "status_reply"
+LOCATE = "locate"
+LOCATE_REPLY = "locate_reply"
+JOIN = "join"
+"""A restarted robot's announcement: it takes part again from iteration ``t``."""
 RUN = "run"
 """Run bookkeeping for observers: a robot's start/finish, the field's scenario (JSON info)."""
 RUN_EVENTS = ("start", "finish", "scenario")
@@ -42,14 +46,19 @@ RUN_EVENTS = ("start", "finish", "scenario")
 MODES = ("warmup", "sensing", "seeking")
 """What a robot may say it is doing: the warm-up, ergodic sensing, or seeking a target."""
 
-REPLY_OF: dict[str, str] = {MEASURE: MEASURE_REPLY, DETECT: DETECT_REPLY, STATUS: STATUS_REPLY}
+REPLY_OF: dict[str, str] = {
+    MEASURE: MEASURE_REPLY,
+    DETECT: DETECT_REPLY,
+    STATUS: STATUS_REPLY,
+    LOCATE: LOCATE_REPLY,
+}
 """Request kind -> reply kind; requests go to the field server, replies come only from it."""
 REQUEST_KINDS = frozenset(REPLY_OF)
 REPLY_KINDS = frozenset(REPLY_OF.values())
 ADDRESSED_KINDS = frozenset({SAMPLES})
-PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES)
-"""What a robot reads from its peers; estimates and run events are for observers only."""
 """Kinds that must carry a recipient (``to`` is not None)."""
+PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES, JOIN)
+"""What a robot reads from its peers; estimates and run events are for observers only."""
 
 # Hostile-input limits; generous for the swarm sizes we run, small enough to bound memory.
 MAX_LIST = 65_536
@@ -61,6 +70,7 @@ SIZE_CAPS: dict[str, int] = {
     CONSENSUS: 1024 * _KIB,
     SAMPLES: 1024 * _KIB,
     SOURCES: 64 * _KIB,
+    JOIN: 1 * _KIB,
     ESTIMATE: 4096 * _KIB,
     RUN: 64 * _KIB,
     **{kind: 1 * _KIB for kind in (*REPLY_OF, *REPLY_OF.values())},
@@ -152,6 +162,10 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     },
     STATUS: {"known": FieldSpec("ints", min=0)},
     STATUS_REPLY: {"all_found": FieldSpec("bool")},
+    LOCATE: {},
+    # where the robot last sensed (its start if never), and the swarm's latest iteration
+    LOCATE_REPLY: {"position": FieldSpec("point"), "t": FieldSpec("int", min=0)},
+    JOIN: {},
     RUN: {
         "event": FieldSpec("str", choices=frozenset(RUN_EVENTS)),
         "info": FieldSpec("bytes"),  # UTF-8 JSON object, read only by observers

@@ -114,9 +114,18 @@ class Transport(Protocol):
         ...
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
-        """Query the field server (measure/detect/status); None on timeout or no server."""
+        """Query the field server (measure/detect/status/locate); None on timeout or no server."""
         ...
 
     def alive(self) -> frozenset[int]:
         """Robot ids currently believed alive, including our own."""
+        ...
+
+    def members(self, t: int) -> frozenset[int]:
+        """The live robots taking part in iteration ``t`` (swarm.endpoint: a robot once lost
+        only from the iteration of its ``join``)."""
+        ...
+
+    def resume_at(self, t: int) -> None:
+        """Take part from iteration ``t`` of a running swarm (a restarted robot's rejoin)."""
         ...

@@ -3,21 +3,17 @@ recorder failing the run; real processes on loopback."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import signal
 import subprocess
-import threading
 import time
 from pathlib import Path
 
 import pytest
-import zenoh
 from test_runtime import ENV, LOCAL_SH, free_ports, local_cmd
 
-from swarm.codec import decode
-from swarm.zsession import make_config
+from swarm.watch import wait_for_iteration
 
 
 @pytest.mark.parametrize(
@@ -29,6 +25,8 @@ from swarm.zsession import make_config
         (["--run", "a/b"], "run name"),
         (["--port", "0"], "--port"),
         (["--start-timeout", "nan"], "--start-timeout"),
+        (["--period", "-1"], "--period"),
+        (["--period", "inf"], "--period"),
     ],
 )
 def test_local_sh_refuses_bad_input_at_once(tmp_path, argv, says) -> None:
@@ -47,7 +45,9 @@ def test_local_sh_refuses_bad_input_at_once(tmp_path, argv, says) -> None:
     assert not (tmp_path / "o" / "logs").exists() or not any((tmp_path / "o" / "logs").iterdir())
 
 
-def _local_until(tmp_path: Path, run: str, key: str, t: int) -> tuple[subprocess.Popen, Path]:
+def _local_until(
+    tmp_path: Path, run: str, key: str, t: int, *extra: str
+) -> tuple[subprocess.Popen, Path]:
     """local.sh (insecure, so this test's session can watch) running paper3 trial 0, returned
     once some message on ``key`` reached iteration ``t``."""
     (port,) = free_ports(1)
@@ -61,6 +61,7 @@ def _local_until(tmp_path: Path, run: str, key: str, t: int) -> tuple[subprocess
             "--insecure",
             "--out",
             str(out),
+            *extra,
         ),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -71,19 +72,7 @@ def _local_until(tmp_path: Path, run: str, key: str, t: int) -> tuple[subprocess
     for line in proc.stderr:  # the field and the recorder are up; robots start now
         if "field on" in line:
             break
-    reached = threading.Event()
-
-    def on_sample(sample) -> None:
-        with contextlib.suppress(Exception):
-            if decode(sample.payload.to_bytes()).t >= t:
-                reached.set()
-
-    session = zenoh.open(make_config(connect=[f"tcp/127.0.0.1:{port}"]))
-    try:
-        session.declare_subscriber(key, on_sample)
-        assert reached.wait(60), "the run did not reach the iteration"
-    finally:
-        session.close()
+    assert wait_for_iteration(f"tcp/127.0.0.1:{port}", key, t, 60), "the run stopped before t"
     return proc, out
 
 
@@ -152,4 +141,51 @@ def test_a_field_killed_and_restarted_is_waited_for_and_the_run_carries_on(tmp_p
     assert (
         subprocess.run(["pgrep", "-f", "--", "--run fieldless"], capture_output=True).returncode
         == 1
+    )
+
+
+def test_a_robot_killed_and_restarted_with_rejoin_takes_back_a_cell(tmp_path) -> None:
+    """SIGKILL robot 1 at iteration 10, start it again with its command line and --rejoin:
+    it announces the iteration it joins at, the others count it in from there (none of
+    them waits out a deadline for it), it holds a cell again and the swarm finds every
+    source with all three robots finishing."""
+    # robots at 5 Hz, so that the run is still going when the new process is up (1-2 s)
+    proc, out = _local_until(
+        tmp_path, "rejoin", "dias/rejoin/robot/1/estimate", 10, "--period", "0.2"
+    )
+    pid = _pid_of("dias-agent --id 1 --run rejoin")
+    argv = [a.decode() for a in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") if a]
+    os.kill(pid, signal.SIGKILL)
+    time.sleep(1.0)
+    log_path = out / "logs" / "agent-1-rejoined.log"
+    with log_path.open("w") as log:
+        robot = subprocess.Popen([*argv, "--rejoin"], stderr=log, env=ENV, cwd=os.getcwd())
+    try:
+        _, err = proc.communicate(timeout=180)
+        assert robot.wait(timeout=30) == 0, log_path.read_text()
+    finally:
+        if robot.poll() is None:
+            robot.kill()
+    assert proc.returncode == 0, err
+    said = log_path.read_text()
+    assert "rejoined at iteration" in said, said
+    result = json.loads((out / "result.json").read_text())
+    assert result["all_found"] and not result["robots_lost"], result["robots_lost"]
+    (back,) = result["robots_rejoined"]
+    assert back["robot"] == 1 and 10 <= back["lost_at"] < back["at"], back
+    assert f"rejoined at iteration {back['at']}" in said
+    # nobody waited for it: no collect or request of the survivors hit its deadline
+    assert result["traffic"]["0"]["timeouts"] == 0 and result["traffic"]["2"]["timeouts"] == 0
+    # it took a cell again: its estimates after the join cover part of the map
+    from dias.report import load_recording
+
+    rec = load_recording(out / "run.mcap")
+    cells = [
+        sum(bin(byte).count("1") for byte in m.body["cell"])  # the grid points it holds
+        for m in rec.messages
+        if m.kind == "estimate" and m.sender == 1 and m.t >= back["at"]
+    ]
+    assert cells and min(cells) > 0, cells
+    assert (
+        subprocess.run(["pgrep", "-f", "--", "--run rejoin"], capture_output=True).returncode == 1
     )

@@ -145,6 +145,7 @@ class ZenohTransport(Endpoint):
                 f"{self.run!r} (are they started, with the same --run, and is a --connect "
                 f"endpoint reachable?)"
             )
+        self.running = True
         await asyncio.sleep(self.settle)  # let the peers' subscriptions settle everywhere
 
     def _declare(self) -> None:
@@ -215,6 +216,8 @@ class ZenohTransport(Endpoint):
         elif isinstance(who, int) and 0 <= who < self.n_robots:
             (self._peers.add if put else self._peers.discard)(who)
             if not put:
+                if self.running:
+                    self.lost(who)
                 self.inbox.wake()
         self.membership.set()
         self.membership = asyncio.Event()
