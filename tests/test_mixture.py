@@ -72,6 +72,15 @@ def test_nothing_is_estimated_where_the_field_is_below_the_level() -> None:
     assert len(_fit(np.zeros(GRID.n))) == 0
 
 
+def test_a_cell_with_no_point_to_fit_has_no_new_source_and_keeps_its_start() -> None:
+    """A robot's cell can be too small to hold a subsampled grid point (10 robots: swarm10
+    trial 7 crashed here); with no data there is nothing to explain, wherever it started."""
+    fit = fit_sources(np.empty((0, 2)), np.empty(0), [(5.0, 5.0)], 0.85, 0.03, BOUNDS,
+                      start=np.array([[2.0, 2.0]]))  # fmt: skip
+    assert fit.positions.shape == (0, 2) and fit.weights.shape == (0,)
+    assert fit.known_weights.tolist() == [0.0]
+
+
 def test_dias_plus_finds_a_ridge_that_dias_seeks_in_vain() -> None:
     """hard4 trial 22: three sources in a row make one ridge.  DIAS seeks its top, which is
     more than the found radius from each source, stalls, and seeks the next bump of the

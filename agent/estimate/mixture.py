@@ -121,6 +121,8 @@ def fit_sources(
     bounds = np.asarray(bounds, dtype=float)
     lo, hi = bounds[:, 0], bounds[:, 1]
     known_w = fit_weights(points, values, known, variance, fit_radius)
+    if len(values) == 0:  # a cell too small to hold a fitting point: nothing to explain
+        return Sources(np.empty((0, 2)), np.zeros(0), known_w)
     pos = np.empty((0, 2)) if start is None else np.asarray(start, dtype=float).reshape(-1, 2)
     w = np.full(len(pos), level * 2.0 * np.pi * variance)
     if len(pos):
