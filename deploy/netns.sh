@@ -118,19 +118,6 @@ for k in "${!NAMES[@]}"; do
   ip -n "$ns" link set eth0 up
   ip -n "$ns" link set lo up
 done
-# Real loss: each robot's namespace drops PCT% of the UDP packets it receives (on input:
-# dropping on output makes sendto fail and Zenoh's UDP link die).
-for ((i = 0; i < N; i++)); do
-  ip netns exec "$TAG-r$i" nft -f - <<NFT || cannot "nft could not load the drop rule"
-table inet dias {
-  chain input {
-    type filter hook input priority 0; policy accept;
-    meta l4proto udp numgen random mod 1000 < $PERMILLE counter drop
-  }
-}
-NFT
-done
-
 # Two links between robots, TCP and UDP: best-effort publishers (the gossip) take UDP.
 ZCFG="$OUT/zenoh-netns.json5"
 cat >"$ZCFG" <<'JSON'
@@ -183,6 +170,28 @@ for ((i = 0; i < N; i++)); do
     "${SCEN[@]}" "${ALGO[@]}" 2>"$OUT/logs/agent-$i.log" &
   AGENTS+=($!)
   PIDS+=($!)
+done
+
+# Real loss: each robot's namespace drops PCT% of the UDP packets it receives (on input:
+# dropping on output makes sendto fail and Zenoh's UDP link die).  Loaded once every robot
+# is up.  Zenoh opens a pair's UDP link when the robot starts; with the loss already on, a
+# lost handshake packet left the pairs' gossip on TCP for the whole run, where nothing is
+# lost (seen in CI: 5 packets dropped, no gossip wait timed out, consensus exact).
+up=0
+for _ in $(seq $((${TIMEOUT%.*} * 10 + 10))); do
+  up=$(grep -c "robot [0-9]* up" "$OUT/logs/recorder.log" 2>/dev/null)
+  [ "$up" -ge "$N" ] && break
+  sleep 0.1
+done
+for ((i = 0; i < N; i++)); do
+  ip netns exec "$TAG-r$i" nft -f - <<NFT || cannot "nft could not load the drop rule"
+table inet dias {
+  chain input {
+    type filter hook input priority 0; policy accept;
+    meta l4proto udp numgen random mod 1000 < $PERMILLE counter drop
+  }
+}
+NFT
 done
 
 await_robots
