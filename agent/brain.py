@@ -104,6 +104,7 @@ class Brain:
         self._asked_status: tuple[list[int], frozenset[int]] | None = None
         self._members: frozenset[int] = frozenset()  # who took part in the last iteration
         self._all_done = False
+        self.over = False  # the run ended: every source found, or the swarm agreed to stop
         self.view = _View(self)
         policy.attach(self.view)
 
@@ -120,6 +121,7 @@ class Brain:
         for t in range(start, max_iters):
             began = time.monotonic()
             if await self.iterate(t):
+                self.over = True
                 return t + 1
             if period > 0:
                 await asyncio.sleep(began + period - time.monotonic())
@@ -202,12 +204,10 @@ class Brain:
     async def hand_off_samples(self, t: int) -> None:
         """Send each own sample lying in a peer's cell to that peer, once; take theirs.
 
-        Every live peer gets one message per iteration, empty when nothing is due: a peer
-        whose state message we lost expects ours as usual, and would otherwise wait out
-        its deadline for a message that is never sent.  A policy with
-        ``share_samples = "all"`` (a centralised baseline) instead gets every own sample
-        sent to every peer, once, so all robots hold the same data.
-        """
+        Every member gets one message per iteration, empty when nothing is due: a peer whose
+        state message we lost expects ours as usual (else it waits out its deadline).  With
+        ``share_samples = "all"`` (a centralised baseline) every own sample goes to every
+        peer, once, so all robots hold the same data."""
         peers = sorted(self.transport.members(t) - {self.id})
         if not peers:
             return

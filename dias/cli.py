@@ -66,6 +66,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_scenario_arguments(p)
     add_run_arguments(p)
     add_loss_arguments(p)
+    p.add_argument(
+        "--kill",
+        type=kill_spec,
+        action="append",
+        default=[],
+        metavar="ROBOT@T",
+        help="robot ROBOT fails before iteration T (it ran iterations 0..T-1), as a killed "
+        "process does: it reports nothing more and the others search on; repeatable, one "
+        "per robot.  result.json lists it under robots_lost",
+    )
     out = p.add_argument_group("output")
     out.add_argument(
         "--out",
@@ -84,6 +94,28 @@ def build_parser() -> argparse.ArgumentParser:
         "dias-report FILE scores it again",
     )
     return p
+
+
+def kill_spec(text: str) -> tuple[int, int]:
+    """--kill ROBOT@T: two integers, T >= 1 (the robot's range is checked with the scenario)."""
+    robot, at, t = text.partition("@")
+    if not (at and robot.isdigit() and t.isdigit() and int(t) >= 1):
+        raise argparse.ArgumentTypeError(f"expected ROBOT@T, e.g. 1@10 (T >= 1), got {text!r}")
+    return int(robot), int(t)
+
+
+def check_kills(kills: list[tuple[int, int]], n_robots: int, max_iters: int) -> dict[int, int]:
+    """The --kill options as robot -> iteration, checked against the team and the cap."""
+    out: dict[int, int] = {}
+    for robot, t in kills:
+        if robot >= n_robots:
+            raise UsageError(f"--kill {robot}@{t}: the swarm has robots 0-{n_robots - 1}")
+        if t >= max_iters:
+            raise UsageError(f"--kill {robot}@{t}: the run stops after {max_iters} iterations")
+        if robot in out:
+            raise UsageError(f"--kill: robot {robot} is given twice")
+        out[robot] = t
+    return out
 
 
 def out_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
@@ -111,6 +143,7 @@ def run(
     out: Path,
     loss: LossModel,
     recording: McapLog | None = None,
+    kills: dict[int, int] | None = None,
 ) -> str:
     """Simulate with ``config`` (the robot settings and the policy's -p overrides), write the
     outputs and return the summary line."""
@@ -139,6 +172,7 @@ def run(
             max_iters=args.max_iters,
             loss=loss,
             on_iteration=on_iteration,
+            kills=kills,
             recorder=None
             if recording is None
             else mcap_recorder(recording, run_name(scenario, args.seed)),
@@ -171,11 +205,19 @@ def summary(result: dict, scenario: Scenario, written: list[Path]) -> str:
         found = sum(s["found_at"] is not None for s in result["sources"])
         outcome = f"found {found} of {total} sources within {result['iterations_run']} iterations"
     wrmse = result["wrmse"][-1] if result["wrmse"] else float("nan")
-    return (
+    line = (
         f"{head}: {outcome} (found rule: {result['found_rule']}); final WRMSE {wrmse:.4f}; "
         f"median decision {result['decision_ms_median']:.1f} ms/robot-iteration; "
         f"wrote {', '.join(map(str, written))}"
     )
+    if result["robots_lost"]:
+        lost = ", ".join(
+            f"robot {x['robot']} at iteration {x['at']}" for x in result["robots_lost"]
+        )
+        line += f"; lost {lost}"
+    for x in result["robots_rejoined"]:
+        line += f"; robot {x['robot']} lost at iteration {x['lost_at']}, rejoined at {x['at']}"
+    return line
 
 
 def sim_main(argv: list[str] | None = None) -> int:
@@ -185,10 +227,11 @@ def sim_main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args)
         settings, params = make_settings(args, scenario)
         loss = make_loss(args, scenario.n_robots)
+        kills = check_kills(args.kill, scenario.n_robots, args.max_iters)
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         try:
-            return run(args, scenario, (settings, params), out, loss, recording)
+            return run(args, scenario, (settings, params), out, loss, recording, kills)
         except (FieldUnavailable, OSError) as e:
             raise RunFailed(f"run failed: {e}") from None
 

@@ -284,13 +284,6 @@ def report(args: argparse.Namespace) -> str:
     except OSError as e:
         raise ReportError(f"--out {out}: cannot write ({e.strerror or e})") from None
     line = summary(result, rec.scenario, written)
-    if result["robots_lost"]:
-        lost = ", ".join(
-            f"robot {x['robot']} at iteration {x['at']}" for x in result["robots_lost"]
-        )
-        line += f"; lost {lost}"
-    for x in result["robots_rejoined"]:
-        line += f"; robot {x['robot']} lost at iteration {x['lost_at']}, rejoined at {x['at']}"
     if rec.skipped:
         total = sum(rec.skipped.values())
         why = ", ".join(f"{k} {v}" for k, v in sorted(rec.skipped.items()))

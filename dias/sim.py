@@ -12,7 +12,7 @@ from __future__ import annotations
 import asyncio
 import re
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 
 from threadpoolctl import threadpool_limits
 
@@ -52,6 +52,7 @@ async def run_swarm(
     on_iteration: Callable[[int], None] | None = None,
     recorder: Callable[[Message], None] | None = None,
     params: Iterable[tuple[str, str]] = (),
+    kills: Mapping[int, int] | None = None,
 ) -> tuple[dict, RunLog]:
     """Run one trial in process; return its scored result (see dias.metrics) and the log.
 
@@ -62,6 +63,9 @@ async def run_swarm(
     the same ``run`` events the Zenoh field and robots publish: the scenario
     (fieldsim.service.scenario_event), each robot's start before the run and its finish after
     it (agent.runinfo).
+
+    ``kills`` maps a robot to the iteration before which it fails (it ran 0..T-1): it stops
+    as a SIGKILLed process does, publishes no finish event, and the others search on.
     """
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
@@ -104,8 +108,10 @@ async def run_swarm(
         for i in range(n):
             recorder(start_event(i, inputs))
     started = time.perf_counter()
-    iterations = await _run_all(brains, max_iters, bus.leave)
+    iterations = await _run_all(brains, max_iters, bus, kills or {})
     for i, brain in enumerate(brains):
+        if not bus.is_alive(i):
+            continue  # killed: a dead process reports nothing
         finish = finish_event(i, iterations[i], brain.transport.stats)
         log(finish)
         if recorder is not None:
@@ -116,15 +122,20 @@ async def run_swarm(
 
 
 async def _run_all(
-    brains: list[Brain], max_iters: int, leave: Callable[[int, int], None]
+    brains: list[Brain], max_iters: int, bus: MemoryBus, kills: Mapping[int, int]
 ) -> list[int]:
     """Run every brain and return each one's iteration count; on the first failure cancel
     the others and raise it alone.  A brain done after iteration t leaves the bus
-    (``leave(id, t)``), as a process closing its session leaves Zenoh."""
+    (``leave(id, t)``), as a process closing its session leaves Zenoh; one of ``kills``
+    that reaches its iteration before the run is over dies there (``bus.kill``)."""
 
     async def run(brain: Brain) -> int:
-        iterations = await brain.run(max_iters)
-        leave(brain.id, iterations - 1)
+        stop = min(kills.get(brain.id, max_iters), max_iters)
+        iterations = await brain.run(stop)
+        if brain.over or stop == max_iters:
+            bus.leave(brain.id, iterations - 1)
+        else:
+            bus.kill(brain.id)
         return iterations
 
     tasks = [asyncio.create_task(run(b)) for b in brains]

@@ -110,6 +110,11 @@ BAD = {
     "out is a file": (lambda d: ["--out", str(_write(d, "x"))], "--out"),
     "unknown stop rule": (lambda d: ["--stop", "never"], "--stop"),
     "stop_endgame above 1": (lambda d: ["-p", "stop_endgame=1.5"], "stop_endgame"),
+    "kill not ROBOT@T": (lambda d: ["--kill", "1"], "ROBOT@T"),
+    "kill at iteration 0": (lambda d: ["--kill", "1@0"], "T >= 1"),
+    "kill a robot the swarm lacks": (lambda d: ["--kill", "3@10"], "robots 0-2"),
+    "kill past the cap": (lambda d: ["--kill", "1@50", "--max-iters", "50"], "after 50"),
+    "kill one robot twice": (lambda d: ["--kill", "1@5", "--kill", "1@9"], "twice"),
 }
 
 

@@ -84,3 +84,20 @@ def test_scheduling_and_arrival_order_do_not_matter(monkeypatch, shuffle_seed: i
     with threadpool_limits(limits=1):
         shuffled, _ = asyncio.run(run_swarm(sc, max_iters=12, loss=loss))
     assert _comparable(shuffled) == _comparable(reference)
+
+
+def test_a_robot_killed_in_process_changes_nothing_before_its_death_and_is_listed() -> None:
+    """--kill 1@10: iterations 0-9 are the unbroken run's, bit for bit (a death cannot
+    change the past); then robot 1 publishes nothing more, the others find every source
+    without it, and result.json lists it lost at 10 with no counters of its own."""
+    trial = paper_trial("paper3", 0)
+    unbroken = simulate(trial)
+    killed = simulate(trial, kills={1: 10})
+    assert killed["robots_lost"] == [{"robot": 1, "at": 10}]
+    assert len(killed["trajectories"][1]) == 11 and "1" not in killed["traffic"]
+    for r in range(3):
+        assert killed["trajectories"][r][:11] == unbroken["trajectories"][r][:11]
+    assert killed["wrmse"][:10] == unbroken["wrmse"][:10]
+    assert killed["trajectories"][0][11:] != unbroken["trajectories"][0][11:]
+    assert killed["all_found"]
+    assert simulate(trial, kills={1: 10})["trajectories"] == killed["trajectories"]
