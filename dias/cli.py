@@ -76,6 +76,16 @@ def build_parser() -> argparse.ArgumentParser:
         "process does: it reports nothing more and the others search on; repeatable, one "
         "per robot.  result.json lists it under robots_lost",
     )
+    p.add_argument(
+        "--restart",
+        type=kill_spec,
+        action="append",
+        default=[],
+        metavar="ROBOT@T",
+        help="start robot ROBOT, killed earlier by --kill, again once the swarm reaches "
+        "iteration T: it rejoins the running swarm as dias-agent --rejoin does, a few "
+        "iterations on (result.json: robots_rejoined)",
+    )
     out = p.add_argument_group("output")
     out.add_argument(
         "--out",
@@ -104,18 +114,30 @@ def kill_spec(text: str) -> tuple[int, int]:
     return int(robot), int(t)
 
 
-def check_kills(kills: list[tuple[int, int]], n_robots: int, max_iters: int) -> dict[int, int]:
-    """The --kill options as robot -> iteration, checked against the team and the cap."""
-    out: dict[int, int] = {}
-    for robot, t in kills:
-        if robot >= n_robots:
-            raise UsageError(f"--kill {robot}@{t}: the swarm has robots 0-{n_robots - 1}")
-        if t >= max_iters:
-            raise UsageError(f"--kill {robot}@{t}: the run stops after {max_iters} iterations")
-        if robot in out:
-            raise UsageError(f"--kill: robot {robot} is given twice")
-        out[robot] = t
-    return out
+def check_failures(
+    args: argparse.Namespace, n_robots: int
+) -> tuple[dict[int, int], dict[int, int]]:
+    """--kill and --restart as robot -> iteration, checked against the team, the cap and
+    each other (a robot restarts only after it was killed)."""
+    found: list[dict[int, int]] = []
+    for option, given in (("--kill", args.kill), ("--restart", args.restart)):
+        out: dict[int, int] = {}
+        for robot, t in given:
+            if robot >= n_robots:
+                raise UsageError(f"{option} {robot}@{t}: the swarm has robots 0-{n_robots - 1}")
+            if t >= args.max_iters:
+                raise UsageError(
+                    f"{option} {robot}@{t}: the run stops after {args.max_iters} iterations"
+                )
+            if robot in out:
+                raise UsageError(f"{option}: robot {robot} is given twice")
+            out[robot] = t
+        found.append(out)
+    kills, restarts = found
+    for robot, t in restarts.items():
+        if not kills.get(robot, t) < t:
+            raise UsageError(f"--restart {robot}@{t}: needs --kill {robot}@T with T < {t}")
+    return kills, restarts
 
 
 def out_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
@@ -143,7 +165,7 @@ def run(
     out: Path,
     loss: LossModel,
     recording: McapLog | None = None,
-    kills: dict[int, int] | None = None,
+    failures: tuple[dict[int, int], dict[int, int]] = ({}, {}),
 ) -> str:
     """Simulate with ``config`` (the robot settings and the policy's -p overrides), write the
     outputs and return the summary line."""
@@ -172,7 +194,8 @@ def run(
             max_iters=args.max_iters,
             loss=loss,
             on_iteration=on_iteration,
-            kills=kills,
+            kills=failures[0],
+            restarts=failures[1],
             recorder=None
             if recording is None
             else mcap_recorder(recording, run_name(scenario, args.seed)),
@@ -227,11 +250,11 @@ def sim_main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args)
         settings, params = make_settings(args, scenario)
         loss = make_loss(args, scenario.n_robots)
-        kills = check_kills(args.kill, scenario.n_robots, args.max_iters)
+        failures = check_failures(args, scenario.n_robots)
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         try:
-            return run(args, scenario, (settings, params), out, loss, recording, kills)
+            return run(args, scenario, (settings, params), out, loss, recording, failures)
         except (FieldUnavailable, OSError) as e:
             raise RunFailed(f"run failed: {e}") from None
 

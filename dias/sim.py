@@ -21,6 +21,7 @@ from agent.estimate.grid import Grid
 from agent.params import tunables
 from agent.policies import make_policy
 from agent.policy import Policy
+from agent.rejoin import JOIN_LEAD, rejoin
 from agent.runinfo import RunInputs, finish_event, start_event
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.metrics import RunLog
@@ -29,10 +30,12 @@ from fieldsim.scenario import Scenario
 from fieldsim.service import FieldService, scenario_event
 from swarm import keys
 from swarm.codec import encode
+from swarm.geometry import Point
 from swarm.loss import LossModel
 from swarm.mcaplog import McapLog
-from swarm.memory import MemoryBus
-from swarm.messages import Message
+from swarm.memory import MemoryBus, MemoryTransport
+from swarm.messages import STATE, Message
+from swarm.transport import SwarmIncomplete
 
 
 def effective_scenario(scenario: Scenario, settings: Settings) -> Scenario:
@@ -53,6 +56,7 @@ async def run_swarm(
     recorder: Callable[[Message], None] | None = None,
     params: Iterable[tuple[str, str]] = (),
     kills: Mapping[int, int] | None = None,
+    restarts: Mapping[int, int] | None = None,
 ) -> tuple[dict, RunLog]:
     """Run one trial in process; return its scored result (see dias.metrics) and the log.
 
@@ -66,6 +70,8 @@ async def run_swarm(
 
     ``kills`` maps a robot to the iteration before which it fails (it ran 0..T-1): it stops
     as a SIGKILLed process does, publishes no finish event, and the others search on.
+    ``restarts`` maps a killed robot to the iteration at which it is started again; it
+    rejoins the running swarm (agent.rejoin).
     """
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
@@ -108,11 +114,16 @@ async def run_swarm(
         for i in range(n):
             recorder(start_event(i, inputs))
     started = time.perf_counter()
-    iterations = await _run_all(brains, max_iters, bus, kills or {})
-    for i, brain in enumerate(brains):
+
+    def rebuild(robot: int, position: Point, endpoint: MemoryTransport) -> Brain:
+        return Brain(robot, position, scenario.map, endpoint, factory(), settings, seed)
+
+    final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, rebuild)
+    for i in range(n):
         if not bus.is_alive(i):
             continue  # killed: a dead process reports nothing
-        finish = finish_event(i, iterations[i], brain.transport.stats)
+        brain, iterations = final[i]
+        finish = finish_event(i, iterations, brain.transport.stats)
         log(finish)
         if recorder is not None:
             recorder(finish)
@@ -122,31 +133,63 @@ async def run_swarm(
 
 
 async def _run_all(
-    brains: list[Brain], max_iters: int, bus: MemoryBus, kills: Mapping[int, int]
-) -> list[int]:
-    """Run every brain and return each one's iteration count; on the first failure cancel
-    the others and raise it alone.  A brain done after iteration t leaves the bus
-    (``leave(id, t)``), as a process closing its session leaves Zenoh; one of ``kills``
-    that reaches its iteration before the run is over dies there (``bus.kill``)."""
+    brains: list[Brain],
+    max_iters: int,
+    bus: MemoryBus,
+    kills: Mapping[int, int],
+    restarts: Mapping[int, int],
+    rebuild: Callable[[int, Point, MemoryTransport], Brain],
+) -> dict[int, tuple[Brain, int]]:
+    """Run every brain; return each robot's last brain and its iteration count.  On the
+    first failure cancel the others and raise it alone.  A brain done after iteration t
+    leaves the bus (``leave(id, t)``), as a process closing its session leaves Zenoh; one of
+    ``kills`` that reaches its iteration before the run is over dies there (``bus.kill``).
+    One of ``restarts`` starts again once a state message of its iteration is published,
+    with a fresh endpoint, and rejoins as ``dias-agent --rejoin`` does (agent.rejoin)."""
+    final: dict[int, tuple[Brain, int]] = {}
+    waiting = dict(restarts)
+    settings = brains[0].settings
 
-    async def run(brain: Brain) -> int:
-        stop = min(kills.get(brain.id, max_iters), max_iters)
-        iterations = await brain.run(stop)
+    async def run(brain: Brain, start: int = 0) -> None:
+        stop = max_iters if start else min(kills.get(brain.id, max_iters), max_iters)
+        iterations = await brain.run(stop, start)
         if brain.over or stop == max_iters:
             bus.leave(brain.id, iterations - 1)
         else:
             bus.kill(brain.id)
-        return iterations
+        final[brain.id] = (brain, iterations)
+
+    async def restart(robot: int) -> None:
+        endpoint = bus.revive(robot)
+        try:
+            first, position = await rejoin(
+                endpoint, robot, settings.timeout, settings.timeout * JOIN_LEAD
+            )
+        except SwarmIncomplete:  # the run ended before it could join: it stays lost
+            bus.kill(robot)
+            return
+        await run(rebuild(robot, position, endpoint), first)
 
     tasks = [asyncio.create_task(run(b)) for b in brains]
-    done, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_EXCEPTION)
-    for task in pending:
-        task.cancel()
-    await asyncio.gather(*pending, return_exceptions=True)
-    for task in tasks:
-        if task in done and task.exception() is not None:
-            raise task.exception()
-    return [task.result() for task in tasks]
+
+    def on_publish(msg: Message) -> None:
+        for robot, t in list(waiting.items()):
+            if msg.kind == STATE and msg.t >= t and not bus.is_alive(robot):
+                del waiting[robot]
+                tasks.append(asyncio.create_task(restart(robot)))
+
+    bus.observe(on_publish)
+    try:
+        while live := [task for task in tasks if not task.done()]:
+            done, _ = await asyncio.wait(live, return_when=asyncio.FIRST_EXCEPTION)
+            for task in done:
+                if task.exception() is not None:
+                    raise task.exception()
+    finally:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+    return final
 
 
 def run_name(scenario: Scenario, seed: int) -> str:

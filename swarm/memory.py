@@ -66,9 +66,22 @@ class MemoryBus:
         self._observers.append(callback)
 
     def kill(self, robot_id: int) -> None:
-        """Mark a robot dead: its publishes are ignored and nobody waits for it any more."""
+        """Mark a robot dead: its publishes are ignored and nobody waits for it any more
+        (each peer counts it lost, as a Zenoh peer does when its token goes)."""
         self._dead.add(robot_id)
+        for ep in self._endpoints:
+            if ep.robot_id != robot_id:
+                ep.lost(robot_id)
         self.leave(robot_id, -1)
+
+    def revive(self, robot_id: int) -> MemoryTransport:
+        """A killed robot started again: a fresh endpoint (nothing of its old inbox), alive
+        and hearing everything from now on; its peers count it in once it joins."""
+        self._dead.discard(robot_id)
+        self._left.pop(robot_id, None)
+        old = self._endpoints[robot_id]
+        self._endpoints[robot_id] = MemoryTransport(self, robot_id, old.inbox.window)
+        return self._endpoints[robot_id]
 
     def leave(self, robot_id: int, last_t: int) -> None:
         """A robot that is done after iteration ``last_t`` leaves: nobody waits for it any

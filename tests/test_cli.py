@@ -115,6 +115,8 @@ BAD = {
     "kill a robot the swarm lacks": (lambda d: ["--kill", "3@10"], "robots 0-2"),
     "kill past the cap": (lambda d: ["--kill", "1@50", "--max-iters", "50"], "after 50"),
     "kill one robot twice": (lambda d: ["--kill", "1@5", "--kill", "1@9"], "twice"),
+    "restart a robot never killed": (lambda d: ["--restart", "1@20"], "needs --kill 1@T"),
+    "restart before the kill": (lambda d: ["--kill", "1@20", "--restart", "1@20"], "T < 20"),
 }
 
 

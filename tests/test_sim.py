@@ -101,3 +101,20 @@ def test_a_robot_killed_in_process_changes_nothing_before_its_death_and_is_liste
     assert killed["trajectories"][0][11:] != unbroken["trajectories"][0][11:]
     assert killed["all_found"]
     assert simulate(trial, kills={1: 10})["trajectories"] == killed["trajectories"]
+
+
+def test_a_robot_restarted_in_process_rejoins_five_iterations_after_the_swarm() -> None:
+    """--kill 1@10 --restart 1@20: the new robot 1 asks the field (latest iteration 20,
+    the first state message of 20 having started it), joins at 20 + JOIN_LEAD, nobody
+    waits out a deadline for it, it finishes with the others, and the run is as
+    repeatable as any other in process."""
+    from agent.rejoin import JOIN_LEAD
+
+    trial = paper_trial("paper3", 0)
+    once = simulate(trial, kills={1: 10}, restarts={1: 20})
+    assert once["robots_rejoined"] == [{"robot": 1, "lost_at": 10, "at": 20 + JOIN_LEAD}]
+    assert once["robots_lost"] == [] and once["all_found"]
+    assert all(c["timeouts"] == 0 for c in once["traffic"].values()) and "1" in once["traffic"]
+    back = len(once["trajectories"][1]) - 11  # its estimates after the join
+    assert back == once["iterations_run"] - (20 + JOIN_LEAD)
+    assert _comparable(simulate(trial, kills={1: 10}, restarts={1: 20})) == _comparable(once)
