@@ -115,7 +115,6 @@ class Inbox:
         if bucket is None:
             return
         bucket[sender] = LOST
-        self.stats.lost += 1
         self._notify(key)
 
     def _notify(self, key: Key) -> None:
@@ -187,6 +186,10 @@ class Inbox:
                 del self._waiters[key]
         self._collected[key] = self._collected.get(key, frozenset()) | wanted
         bucket = self._buckets.get(key, {})
+        # counted here, not on arrival: a robot is sent messages it never waits for (a
+        # non-neighbour's gossip), and whether one of those arrives before the robot's last
+        # report is timing, so only what it waited for counts, the same in every body
+        self.stats.lost += sum(bucket.get(s) is LOST for s in wanted)
         return {s: m for s in sorted(wanted) if isinstance(m := bucket.get(s), Message)}
 
     def pending(self) -> int:

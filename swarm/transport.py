@@ -24,7 +24,7 @@ class TransportStats:
 
     published: int = 0  # messages this endpoint sent
     delivered: int = 0  # messages accepted into this endpoint's inbox
-    lost: int = 0  # dropped by the loss model (tombstoned)
+    lost: int = 0  # waited for, and dropped by the loss model (tombstoned)
     invalid: int = 0  # failed decode/validation (or rejected payload, e.g. wrong length)
     forged: int = 0  # well formed, but the key does not name its sender, kind or recipient
     oversized: int = 0  # larger than its kind's cap (swarm.messages.SIZE_CAPS), not read

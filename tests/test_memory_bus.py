@@ -170,7 +170,11 @@ def test_observer_sees_every_publish_before_loss() -> None:
         assert late == seen
         assert seen[0].body["velocity"] == (0.0, -0.5)  # normalised, as receivers see it
         assert sum(bus.endpoint(i).stats.delivered for i in range(3)) == 0
-        assert sum(bus.endpoint(i).stats.lost for i in range(3)) == 2 + 1 + 2
+        # a loss counts once the receiver waits for the message: robot 2 was sent robot 0's
+        # broadcast and robot 1's addressed state of iteration 0, both lost
+        assert bus.endpoint(2).stats.lost == 0
+        await bus.endpoint(2).collect("state", 0, 0, [0, 1], 1.0)
+        assert bus.endpoint(2).stats.lost == 2 and bus.endpoint(2).stats.timeouts == 0
 
     asyncio.run(main())
 
