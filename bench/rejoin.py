@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import subprocess
@@ -83,6 +84,12 @@ def main() -> None:
     p.add_argument("--restart-after", type=float, default=1.0, help="seconds")
     args = p.parse_args()
     lo, _, hi = args.trials.partition("-")
+    if not (lo.isdigit() and (hi.isdigit() or not hi)):
+        p.error(f"--trials: expected K or A-B, got {args.trials!r}")
+    if not (math.isfinite(args.period) and 0 <= args.period <= 3600):
+        p.error(f"--period: expected 0 to 3600 seconds, got {args.period}")
+    if args.kill_at < 1 or not (math.isfinite(args.restart_after) and args.restart_after >= 0):
+        p.error("--kill-at must be >= 1 and --restart-after a finite number >= 0")
     print("| trial | condition | iterations | all found | rejoined at | deadlines hit |")
     print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:

@@ -99,9 +99,11 @@ def test_a_short_study_end_to_end_and_resumed(capsys: pytest.CaptureFixture[str]
         ["--wrmse-at", "0"],
         ["--sets", "nope"],
         ["--trials", "0"],
+        ["--max-iters", "-5"],
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(bad: list[str], capsys) -> None:
     assert main(["loss", *bad, "--out", "x"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("dias-study"), err
+    assert bad[0] in err[0]  # the option at fault is the one named

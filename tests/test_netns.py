@@ -50,24 +50,17 @@ def _assert_nothing_left(run: str) -> None:
     assert procs.stdout.strip() == "", procs.stdout
 
 
+def _paper3_trial_0(run: str, out: Path, *extra: str) -> list[str]:
+    """The netns.sh command line of paper3 trial 0 as run ``run``, writing to ``out``."""
+    return ["bash", str(NETNS), "--set", "paper3", "--trial", "0", "--run", run,
+            "--out", str(out), *extra]  # fmt: skip
+
+
 @pytest.mark.skipif(WHY_NOT is not None, reason=str(WHY_NOT))
 def test_a_trial_across_namespaces_with_20_percent_udp_loss(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.run(
-        [
-            "bash",
-            str(NETNS),
-            "--set",
-            "paper3",
-            "--trial",
-            "0",
-            "--udp-loss",
-            "20",
-            "--run",
-            "netns-test",
-            "--out",
-            str(out),
-        ],
+        _paper3_trial_0("netns-test", out, "--udp-loss", "20"),
         capture_output=True,
         text=True,
         timeout=300,
@@ -91,18 +84,7 @@ def test_a_trial_across_namespaces_with_20_percent_udp_loss(tmp_path: Path) -> N
 def test_sigterm_mid_run_leaves_no_namespace_and_no_process(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.Popen(
-        [
-            "bash",
-            str(NETNS),
-            "--set",
-            "paper3",
-            "--trial",
-            "0",
-            "--run",
-            "netns-term",
-            "--out",
-            str(out),
-        ],
+        _paper3_trial_0("netns-term", out),
         stderr=subprocess.PIPE,
         text=True,
         env=ENV,

@@ -52,21 +52,15 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = p.add_subparsers(dest="study", required=True, metavar="STUDY", parser_class=OneLineParser)
-    s = sub.add_parser(
-        "stop",
-        help="--stop self: sources missed at stop and overrun, against the confidence",
-        description=textwrap.fill(
-            stop.__doc__.split("\n\n")[1].replace("\n", " ").replace("``", "`"), 78
-        ),
+    s = _study_parser(
+        sub,
+        stop,
+        "--stop self: sources missed at stop and overrun, against the confidence",
+        policy="dias_plus",
+        sets=ALL_SETS,
+        trials=None,
+        trials_help="trials of each set (default: 30)",
     )
-    s.add_argument("--policy", default="dias_plus", help="the robots' policy (default dias_plus)")
-    s.add_argument(
-        "--sets",
-        default=ALL_SETS,
-        metavar="S,T,...",
-        help=f"named sets: {SET_HELP} (default {ALL_SETS})",
-    )
-    s.add_argument("--trials", metavar="N|A-B", help="trials of each set (default: 30)")
     s.add_argument(
         "--betas",
         default="0,1,2",
@@ -86,6 +80,35 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _study_parser(
+    sub,
+    module,
+    help: str,
+    *,
+    policy: str,
+    sets: str,
+    trials: str | None,
+    trials_help: str,
+    **kwargs,
+) -> argparse.ArgumentParser:
+    """A study's subparser, named after its module, described by its module's docstring
+    (second paragraph), with --policy, --sets and --trials."""
+    s = sub.add_parser(
+        module.__name__.rsplit(".", 1)[-1],
+        help=help,
+        description=textwrap.fill(
+            module.__doc__.split("\n\n")[1].replace("\n", " ").replace("``", "`"), 78
+        ),
+        **kwargs,
+    )
+    s.add_argument("--policy", default=policy, help=f"the robots' policy (default {policy})")
+    s.add_argument(
+        "--sets", default=sets, metavar="S,T,...", help=f"named sets: {SET_HELP} (default {sets})"
+    )
+    s.add_argument("--trials", default=trials, metavar="N|A-B", help=trials_help)
+    return s
+
+
 def _trial_options(s: argparse.ArgumentParser, param_help: str) -> None:
     """--seed and -p, as every study passes them to its trials."""
     s.add_argument("--seed", type=int, default=0, metavar="S", help="noise seed (default 0)")
@@ -95,24 +118,18 @@ def _trial_options(s: argparse.ArgumentParser, param_help: str) -> None:
 
 
 def _loss_parser(sub) -> None:
-    s = sub.add_parser(
-        "loss",
-        help="consensus disagreement and search cost against message loss and t_c",
-        description=textwrap.fill(
-            loss.__doc__.split("\n\n")[1].replace("\n", " ").replace("``", "`"), 78
-        ),
+    s = _study_parser(
+        sub,
+        loss,
+        "consensus disagreement and search cost against message loss and t_c",
+        policy="dias",
+        sets=LOSS_SETS,
+        trials="3",
+        trials_help="trials of each set (default 3)",
         epilog="loss models (--models):\n"
         + "\n".join(f"  {k:7} {v}" for k, v in loss.MODEL_HELP.items()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    s.add_argument("--policy", default="dias", help="the robots' policy (default dias)")
-    s.add_argument(
-        "--sets",
-        default=LOSS_SETS,
-        metavar="S,T,...",
-        help=f"named sets: {SET_HELP} (default {LOSS_SETS})",
-    )
-    s.add_argument("--trials", default="3", metavar="N|A-B", help="trials of each set (default 3)")
     s.add_argument(
         "--losses",
         default="0,0.2,0.5,0.8",
@@ -166,8 +183,8 @@ def _study(args, groups: dict, name: str, summarise, table, draw, line) -> int:
 
 
 def loss_study(args: argparse.Namespace, command: str) -> int:
+    by_point = loss.study_tasks(args)  # checks --max-iters, the bound of --wrmse-at
     at = loss._numbers(args.wrmse_at, int, "wrmse-at", 1, args.max_iters)
-    by_point = loss.study_tasks(args)
     return _study(
         args,
         by_point,
