@@ -36,6 +36,9 @@ security:                default: mutual TLS with a fresh CA in DIR/certs (dias-
                          --insecure     plain TCP, no certificates: anyone on the machine
                                         can read and forge the run's messages
                          --port P       the field's port, where everyone joins (default: free)
+live view:               --view [HOST:]PORT  the recorder serves the run live: Foxglove connects
+                                        to ws://HOST:PORT, a browser opens http://HOST:PORT/
+                                        (HOST 127.0.0.1 unless given; docs/viewing.md)
 output:                  --out DIR   (default runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
                          --start-timeout SECONDS (default 30)  --quiet
@@ -50,7 +53,7 @@ USAGE
 
 die() { echo "local.sh: error: $*" >&2; exit 2; }
 
-SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=()
+SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
 OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -72,6 +75,11 @@ while [ $# -gt 0 ]; do
     --insecure) SECURE=0; shift ;;
     --certs) [ $# -ge 2 ] || die "--certs needs a value"; GIVEN_CERTS="$2"; shift 2 ;;
     --port) [ $# -ge 2 ] || die "--port needs a value"; PORT="$2"; shift 2 ;;
+    --view)
+      [ $# -ge 2 ] || die "--view needs a value"
+      case "${2##*:}" in *[!0-9]*|"") die "--view must be [HOST:]PORT, got '$2'" ;; esac
+      [ "${2##*:}" -ge 1 ] && [ "${2##*:}" -le 65535 ] || die "--view: port must be in 1..65535"
+      RECORDER_EXTRA+=(--view "$2"); shift 2 ;;
     *) die "unknown option '$1' (see deploy/local.sh --help)" ;;
   esac
 done
@@ -132,12 +140,13 @@ trap 'stop_all' EXIT
   "${SCEN[@]}" "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
 "$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
-  --exit-when-done \
+  --exit-when-done "${RECORDER_EXTRA[@]}" \
   >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)
 await_recorder
 say "run $RUN: field on $SEED_EP, $N robots, output in $OUT"
+[ ${#RECORDER_EXTRA[@]} -gt 0 ] && say "$(grep -h -m1 -o "live view at .*" "$OUT/logs/recorder.log")"
 
 AGENTS=()
 for ((i = 0; i < N; i++)); do

@@ -35,7 +35,7 @@ stop_all() {
 await_recorder() {
   for _ in $(seq 100); do
     grep -q "recording" "$OUT/logs/recorder.log" 2>/dev/null && return
-    kill -0 "$RECORDER" 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; exit 1; }
+    kill -0 "$RECORDER" 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; wait "$RECORDER"; exit $?; }
     sleep 0.1
   done
 }

@@ -9,8 +9,11 @@ line on stderr so that scripts and CI logs can show it as is.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import textwrap
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from agent.brain import FieldUnavailable
@@ -25,11 +28,15 @@ from agent.cli_args import (
 from agent.settings import Settings
 from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
+from dias.view.live import LiveView, ViewError, add_view_argument
+from dias.view.stream import Sink, Stream, recording_sink
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
+from swarm import keys
 from swarm.cliutil import RunFailed, make_out_dir, run_tool
 from swarm.loss import LossModel
-from swarm.mcaplog import McapLog
+from swarm.mcaplog import LogClock, McapLog
+from swarm.messages import Message
 
 PROG = "dias-sim"
 
@@ -100,8 +107,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--record",
         type=Path,
         metavar="FILE",
-        help="also record every message to FILE (MCAP), as dias-recorder would over Zenoh; "
-        "dias-report FILE scores it again",
+        help="also record every message to FILE (MCAP), as dias-recorder would over Zenoh, "
+        "with the viewer's channels in Foxglove's schemas; dias-report FILE scores it again",
+    )
+    add_view_argument(out)
+    out.add_argument(
+        "--view-rate",
+        type=float,
+        default=4.0,
+        metavar="IT/S",
+        help="with --view, at most this many iterations a second, so that a person can follow "
+        "(default 4; 0: as fast as it computes); the result does not depend on it",
     )
     return p
 
@@ -112,6 +128,19 @@ def kill_spec(text: str) -> tuple[int, int]:
     if not (at and robot.isdigit() and t.isdigit() and int(t) >= 1):
         raise argparse.ArgumentTypeError(f"expected ROBOT@T, e.g. 1@10 (T >= 1), got {text!r}")
     return int(robot), int(t)
+
+
+class Pace:
+    """Sleeps so that successive calls are at least 1/rate seconds apart (rate 0: never)."""
+
+    def __init__(self, rate: float) -> None:
+        self.period = 1.0 / rate if rate > 0 else 0.0
+        self.next = time.monotonic()
+
+    def __call__(self) -> None:
+        if self.period:
+            self.next = max(self.next + self.period, time.monotonic())
+            time.sleep(max(0.0, self.next - time.monotonic()))
 
 
 def check_failures(
@@ -166,6 +195,7 @@ def run(
     loss: LossModel,
     recording: McapLog | None = None,
     failures: tuple[dict[int, int], dict[int, int]] = ({}, {}),
+    view: LiveView | None = None,
 ) -> str:
     """Simulate with ``config`` (the robot settings and the policy's -p overrides), write the
     outputs and return the summary line."""
@@ -181,8 +211,15 @@ def run(
         leave=True,
     )
 
+    pace = Pace(args.view_rate if view is not None else 0.0)
+
     def on_iteration(t: int) -> None:
         bar.update(t + 1 - bar.n)
+        pace()
+
+    observer, stream = observers(
+        run_name(scenario, args.seed), recording, None if view is None else [view.sink]
+    )
 
     try:
         result, log = simulate_with_log(
@@ -196,10 +233,10 @@ def run(
             on_iteration=on_iteration,
             kills=failures[0],
             restarts=failures[1],
-            recorder=None
-            if recording is None
-            else mcap_recorder(recording, run_name(scenario, args.seed)),
+            recorder=observer,
         )
+        if stream is not None:
+            stream.close()
         # the run ends early when every source is found: show the bar complete there
         bar.total = max(bar.n, 1)
         bar.refresh()
@@ -212,6 +249,26 @@ def run(
     if recording is not None:
         written.append(recording.path)
     return summary(result, scenario, written)
+
+
+def observers(
+    run: str, recording: McapLog | None, sinks: list[Sink] | None = None
+) -> tuple[Callable[[Message], None] | None, Stream | None]:
+    """What sees every message of an in-process run: the recording's raw channels and the
+    viewer's stream (to the recording and to ``sinks``), as dias-recorder over Zenoh."""
+    sinks = [*([] if recording is None else [recording_sink(recording)]), *(sinks or [])]
+    if not sinks:
+        return None, None
+    clock = LogClock()
+    stream = Stream(run, sinks, clock)
+    raw = None if recording is None else mcap_recorder(recording, run, clock)
+
+    def see(msg: Message) -> None:
+        if raw is not None:
+            raw(msg)
+        stream.message(keys.topic(run, msg), msg)
+
+    return see, stream
 
 
 def summary(result: dict, scenario: Scenario, written: list[Path]) -> str:
@@ -251,14 +308,22 @@ def sim_main(argv: list[str] | None = None) -> int:
         settings, params = make_settings(args, scenario)
         loss = make_loss(args, scenario.n_robots)
         failures = check_failures(args, scenario.n_robots)
+        if not (math.isfinite(args.view_rate) and args.view_rate >= 0):
+            raise UsageError(f"--view-rate must be a number >= 0, got {args.view_rate}")
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
+        view = None if args.view is None else LiveView(*args.view, name=PROG)
+        if view is not None and not args.quiet:
+            print(f"{PROG}: live view at {view.url} (Foxglove: {view.ws_url})", file=sys.stderr)
         try:
-            return run(args, scenario, (settings, params), out, loss, recording, failures)
+            return run(args, scenario, (settings, params), out, loss, recording, failures, view)
         except (FieldUnavailable, OSError) as e:
             raise RunFailed(f"run failed: {e}") from None
+        finally:
+            if view is not None:
+                view.close()
 
-    return run_tool(PROG, build_parser(), argv, body, bad_input=(ScenarioError,))
+    return run_tool(PROG, build_parser(), argv, body, bad_input=(ScenarioError, ViewError))
 
 
 if __name__ == "__main__":

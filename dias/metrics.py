@@ -37,13 +37,30 @@ def wrmse(mean: np.ndarray, truth: np.ndarray) -> float:
 
 
 @dataclass
-class _Estimate:
+class Estimate:
+    """What one robot's ``estimate`` message says about one iteration."""
+
     position: tuple[float, float]
     mode: str
     target: tuple[float, float] | None
-    cell: np.ndarray
-    mean: bytes
+    cell: np.ndarray  # bool mask over the grid
+    mean: bytes  # float64, one per True in ``cell``
     decision_ms: float
+
+    @classmethod
+    def of(cls, msg: Message, grid: Grid) -> Estimate:
+        """From a validated estimate message; InvalidMessage if its cell or mean do not fit
+        the grid."""
+        b = msg.body
+        cell = unpack_mask(b["cell"], grid.n)
+        unpack_array(b["mean"], int(cell.sum()))
+        target = b["target"] and tuple(b["target"])
+        return cls(
+            tuple(b["position"]), b["mode"], target, cell, b["mean"], float(b["decision_ms"])
+        )
+
+    def mean_values(self) -> np.ndarray:
+        return unpack_array(self.mean, int(self.cell.sum()))
 
 
 class RunLog:
@@ -52,7 +69,7 @@ class RunLog:
     def __init__(self, n_robots: int, grid: Grid) -> None:
         self.n_robots = n_robots
         self.grid = grid
-        self.estimates: dict[int, dict[int, _Estimate]] = defaultdict(dict)  # t -> robot -> est
+        self.estimates: dict[int, dict[int, Estimate]] = defaultdict(dict)  # t -> robot -> est
         self.declared: dict[int, tuple[int, int, tuple[float, float]]] = {}  # id -> (t, robot, pos)
         self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
         self.consensus = ConsensusLog()
@@ -61,15 +78,7 @@ class RunLog:
     def __call__(self, msg: Message) -> None:
         self.consensus(msg)
         if msg.kind == "estimate":
-            b = msg.body
-            self.estimates[msg.t][msg.sender] = _Estimate(
-                tuple(b["position"]),
-                b["mode"],
-                b["target"] and tuple(b["target"]),
-                unpack_mask(b["cell"], self.grid.n),
-                b["mean"],
-                float(b["decision_ms"]),
-            )
+            self.estimates[msg.t][msg.sender] = Estimate.of(msg, self.grid)
         elif msg.kind == "sources":
             for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
                 prev = self.declared.get(int(i))
@@ -94,7 +103,7 @@ class RunLog:
         mean = np.zeros(self.grid.n)
         for robot in sorted(self.estimates[t]):
             est = self.estimates[t][robot]
-            mean[est.cell] = unpack_array(est.mean, int(est.cell.sum()))
+            mean[est.cell] = est.mean_values()
         return mean
 
     def result(self, scenario: Scenario, max_iters: int) -> dict:

@@ -32,7 +32,7 @@ from swarm import keys
 from swarm.codec import encode
 from swarm.geometry import Point
 from swarm.loss import LossModel
-from swarm.mcaplog import McapLog
+from swarm.mcaplog import LogClock, McapLog
 from swarm.memory import MemoryBus, MemoryTransport
 from swarm.messages import STATE, Message
 from swarm.transport import SwarmIncomplete
@@ -197,17 +197,10 @@ def run_name(scenario: Scenario, seed: int) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "-", f"{scenario.name}-s{seed}")[-64:]
 
 
-def mcap_recorder(log: McapLog, run: str) -> Callable[[Message], None]:
+def mcap_recorder(log: McapLog, run: str, clock: LogClock) -> Callable[[Message], None]:
     """An observer that writes each message to ``log`` as the Zenoh recorder would: under
-    its Zenoh key, msgpack encoded, stamped with the time it was seen (never decreasing)."""
-    last = 0
-
-    def record(msg: Message) -> None:
-        nonlocal last
-        last = max(time.time_ns(), last)
-        log.write(keys.topic(run, msg), encode(msg), last)
-
-    return record
+    its Zenoh key, msgpack encoded, stamped with the time it was seen."""
+    return lambda msg: log.write(keys.topic(run, msg), encode(msg), clock())
 
 
 def simulate(scenario: Scenario, **kwargs) -> dict:

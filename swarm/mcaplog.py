@@ -1,9 +1,10 @@
 """Recording messages to MCAP files, and reading them back.
 
 MCAP (https://mcap.dev) is the standard container for timestamped pub/sub messages, so a
-recording opens in the ``mcap`` CLI or Foxglove as is.  Each topic (a Zenoh key) gets one
-schema-less channel: the MCAP registry lists ``msgpack`` and ``json`` as well-known message
-encodings, and self-describing encodings need no schema record (schema id 0).
+recording opens in the ``mcap`` CLI or Foxglove as is.  Each Zenoh key gets one schema-less
+channel: the MCAP registry lists ``msgpack`` and ``json`` as well-known message encodings, and
+self-describing encodings need no schema record (schema id 0).  A channel may also name a
+:class:`Schema` (the viewer's ``foxglove.*`` channels, dias.view), registered once per name.
 
 Chunks are kept small and handed to the OS as soon as they are complete, so a process that
 is killed hard loses at most the chunk in progress; ``mcap recover`` repairs such a file,
@@ -13,7 +14,9 @@ and :func:`read_mcap` can read one with ``on_truncated``.
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import IO
@@ -32,6 +35,27 @@ Record = tuple[str, bytes, int, str]
 """(topic, data, log_time_ns, message encoding) of one recorded message."""
 
 
+@dataclass(frozen=True)
+class Schema:
+    """An MCAP schema record: its name, its encoding (e.g. ``protobuf``) and its definition."""
+
+    name: str
+    encoding: str
+    data: bytes
+
+
+class LogClock:
+    """Wall-clock log times in ns that never decrease, so log-time order is the order things
+    were seen even if the clock steps back."""
+
+    def __init__(self) -> None:
+        self._last = 0
+
+    def __call__(self) -> int:
+        self._last = max(time.time_ns(), self._last)
+        return self._last
+
+
 class McapError(ValueError):
     """A recording that cannot be read: missing, not MCAP, or corrupt (one-line message)."""
 
@@ -43,6 +67,7 @@ class McapLog:
         self.path = Path(path)
         self.counts: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
+        self._schemas: dict[Schema, int] = {}
         self._file: IO[bytes] | None = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=LIBRARY)
@@ -57,13 +82,29 @@ class McapLog:
         """Messages written so far, over all topics."""
         return sum(self.counts.values())
 
-    def write(self, topic: str, data: bytes, log_time_ns: int, encoding: str = MSGPACK) -> None:
-        """Append one message; a completed chunk goes to the OS at once (hard-kill safety)."""
+    def write(
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        encoding: str = MSGPACK,
+        schema: Schema | None = None,
+    ) -> None:
+        """Append one message; a completed chunk goes to the OS at once (hard-kill safety).
+        A topic keeps the schema of its first message."""
         if self._file is None:
             raise ValueError(f"{self.path}: recording is closed")
         channel = self._channels.get((topic, encoding))
         if channel is None:
-            channel = self._writer.register_channel(topic, encoding, schema_id=0)
+            schema_id = 0
+            if schema is not None:
+                schema_id = self._schemas.get(schema, 0)
+                if not schema_id:
+                    schema_id = self._writer.register_schema(
+                        schema.name, schema.encoding, schema.data
+                    )
+                    self._schemas[schema] = schema_id
+            channel = self._writer.register_channel(topic, encoding, schema_id=schema_id)
             self._channels[(topic, encoding)] = channel
         self._writer.add_message(channel, log_time_ns, bytes(data), log_time_ns)
         self.counts[topic] = self.counts.get(topic, 0) + 1

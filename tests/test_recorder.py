@@ -16,11 +16,11 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from dias.recorder import main as recorder_main
 from swarm import keys
 from swarm.codec import decode, encode
 from swarm.mcaplog import read_mcap
 from swarm.messages import Message
-from swarm.recorder import main as recorder_main
 
 RUN = "t1"
 READY = "recording "
@@ -48,7 +48,7 @@ def _recorder(out: Path, *extra: str) -> Iterator[tuple[subprocess.Popen, str]]:
     """A running dias-recorder listening on a free port, killed at the end whatever happens."""
     port = _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    cmd = [sys.executable, "-m", "swarm.recorder", "--run", RUN, "--listen", endpoint]
+    cmd = [sys.executable, "-m", "dias.recorder", "--run", RUN, "--listen", endpoint]
     proc = subprocess.Popen(
         [*cmd, "--out", str(out), *extra],
         stdout=subprocess.PIPE,

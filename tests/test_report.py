@@ -54,6 +54,8 @@ def test_recording_holds_every_published_message(recorded: dict) -> None:
     kinds: Counter[str] = Counter()
     finish = {}
     for topic, data, _, encoding in read_mcap(recorded["rec"]):
+        if not topic.startswith("dias/"):  # the viewer's channels (tests/test_view_recording)
+            continue
         assert encoding == "msgpack"
         msg = decode(data)
         kinds[msg.kind] += 1

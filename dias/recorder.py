@@ -3,7 +3,9 @@
 It subscribes to ``dias/<run>/**`` and to the run's liveliness tokens, and writes each put
 as it arrives (topic: the key, data: the msgpack payload, log time: the receive time) and
 each token change as a small JSON message on the token's key.  ``dias-report`` scores the
-file afterwards; the ``mcap`` CLI and Foxglove open it too.
+file afterwards.  Beside these raw channels it writes the viewer's channels in Foxglove's
+schemas (dias.view.stream), so Foxglove shows the run, and with ``--view PORT`` it serves
+them live (dias.view.live).
 
 Zenoh's callbacks only copy the bytes and hand them to the event loop (swarm.zsession); the
 file is written from the loop.  On SIGINT or SIGTERM (a background job of a script ignores
@@ -21,15 +23,16 @@ import asyncio
 import math
 import signal
 import sys
-import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import zenoh
 
+from dias.view.live import LiveView, ViewError, add_view_argument
+from dias.view.stream import Sink, Stream, recording_sink
 from swarm import keys, pki, zsession
 from swarm.cliutil import OneLineParser, UsageError, run_tool
-from swarm.mcaplog import JSON, MSGPACK, McapLog
+from swarm.mcaplog import JSON, MSGPACK, LogClock, McapLog
 from swarm.messages import MAX_MESSAGE_BYTES
 from swarm.transport import TransportStats
 
@@ -69,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no notes on stderr (without it, a 'recording ...' line says when it is subscribed)",
     )
+    add_view_argument(p)
     return p
 
 
@@ -79,7 +83,9 @@ class Recorder:
         self,
         log: McapLog,
         stop: asyncio.Event,
+        run: str,
         *,
+        sinks: Sequence[Sink] = (),
         exit_when_done: bool = False,
         linger: float = 0.5,
         note: Callable[[str], None] = lambda _: None,
@@ -93,25 +99,30 @@ class Recorder:
         self.seen_robot = False
         self.error: OSError | None = None
         self.dropped = TransportStats()  # what a flood made it drop unread
-        self._last_ns = 0
+        self.clock = LogClock()
+        self.stream = Stream(run, [recording_sink(log), *sinks], self.clock)
         self._done: asyncio.TimerHandle | None = None
 
-    def _write(self, key: str, data: bytes, encoding: str) -> None:
+    def _guarded(self, write: Callable[[], None]) -> None:
         if self.log.closed or self.error is not None:
             return
-        # never decreasing, so log-time order is arrival order even if the clock steps back
-        self._last_ns = max(time.time_ns(), self._last_ns)
         try:
-            self.log.write(key, data, self._last_ns, encoding)
+            write()
         except OSError as e:
             self.error = e
             self.stop.set()
 
     def on_put(self, key: str, data: bytes) -> None:
-        self._write(key, data, MSGPACK)
+        self._guarded(lambda: self.log.write(key, data, self.clock(), MSGPACK))
+        self._guarded(lambda: self.stream.put(key, data))
+
+    def finish(self) -> None:
+        """Draw what the run left waiting, then close the file."""
+        self._guarded(self.stream.close)
+        self.log.close()
 
     def on_alive(self, key: str, alive: bool) -> None:
-        self._write(key, ALIVE if alive else GONE, JSON)
+        self._guarded(lambda: self.log.write(key, ALIVE if alive else GONE, self.clock(), JSON))
         who = keys.parse_alive(key)
         name = f"robot {who}" if isinstance(who, int) else who or key
         self.note(f"{name} {'up' if alive else 'gone'}")
@@ -159,14 +170,25 @@ async def record(
     for sig in (signal.SIGINT, signal.SIGTERM):  # installed first: a signal always finishes
         loop.add_signal_handler(sig, stop.set)
     try:
+        view = None if args.view is None else LiveView(*args.view, name=PROG)
         session = await asyncio.to_thread(zsession.open_session, cfg)
-    except zsession.ZenohSetupError:
+    except (zsession.ZenohSetupError, ViewError):
         log.close()
         out.unlink(missing_ok=True)
         raise
     note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
     zsession.warn_if_insecure(args, pki.SUPERVISOR_IDENTITY)
-    rec = Recorder(log, stop, exit_when_done=args.exit_when_done, linger=args.linger, note=note)
+    rec = Recorder(
+        log,
+        stop,
+        args.run,
+        sinks=[] if view is None else [view.sink],
+        exit_when_done=args.exit_when_done,
+        linger=args.linger,
+        note=note,
+    )
+    if view is not None:
+        note(f"live view at {view.url} (Foxglove: {view.ws_url})")
     try:
         intake = zsession.Intake(loop, rec.on_put, rec.dropped)
         session.declare_subscriber(keys.everything(args.run), intake.callback(MAX_MESSAGE_BYTES))
@@ -190,9 +212,11 @@ async def record(
         for _ in range(3):  # run what Zenoh handed to the loop before it closed
             await asyncio.sleep(0)
         try:
-            log.close()
+            rec.finish()
         except OSError as e:
             rec.error = rec.error or e
+        if view is not None:
+            view.close()
     if rec.error is not None:
         print(f"{PROG}: error: writing {out}: {rec.error.strerror or rec.error}", file=sys.stderr)
         return log, rec.dropped, 1
@@ -215,7 +239,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return status
 
-    return run_tool(PROG, build_parser(), argv, body, bad_input=(zsession.ZenohSetupError,))
+    return run_tool(
+        PROG, build_parser(), argv, body, bad_input=(zsession.ZenohSetupError, ViewError)
+    )
 
 
 if __name__ == "__main__":

@@ -1,0 +1,154 @@
+"""``dias-view``: replay a recording's viewer channels to the live view, at a chosen speed.
+
+It serves what ``dias-recorder`` and ``dias-sim --record`` wrote in Foxglove's schemas
+(dias.view.draw), as recorded, bytes and log times unchanged, through the same server and
+page as ``--view`` (dias.view.live): Foxglove connects to ``ws://HOST:PORT``, a browser
+opens ``http://HOST:PORT/``.  It waits for a viewer to subscribe before it plays, so that
+nothing is missed.
+
+Exit status: 0 when the recording was played, 2 for bad input (a missing or unreadable
+file, not MCAP, no viewer channels, a taken port), 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from types import FrameType
+
+from foxglove.websocket import ChannelView, Client, ServerListener
+from mcap.reader import make_reader
+
+from dias.view.draw import Packet
+from dias.view.live import LiveView, ViewError, view_address
+from swarm.cliutil import OneLineParser, UsageError, run_tool
+from swarm.mcaplog import Schema
+
+PROG = "dias-view"
+SETTLE_S = 0.3
+"""After the first subscription, how long a viewer has to subscribe to its other channels."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(
+        prog=PROG,
+        description="Replay a recording (dias-recorder, dias-sim --record) to Foxglove or a "
+        "browser: it serves the recording's viewer channels (foxglove.SceneUpdate, "
+        "PosesInFrame, Grid, Log and the metrics) over the Foxglove WebSocket protocol and "
+        "the page at http://HOST:PORT/, once a viewer has subscribed.",
+    )
+    p.add_argument("recording", type=Path, metavar="FILE.mcap", help="the recording")
+    p.add_argument(
+        "--port",
+        type=view_address,
+        default=("127.0.0.1", 8765),
+        metavar="[HOST:]PORT",
+        help="where to serve (default 127.0.0.1:8765, Foxglove's usual port)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="X times as fast as recorded (default 1; 0: at once, and a slow viewer misses "
+        "what overflows its queue)",
+    )
+    p.add_argument("--loop", action="store_true", help="play again from the start, until Ctrl-C")
+    p.add_argument(
+        "--no-wait", action="store_true", help="play at once, without waiting for a viewer"
+    )
+    p.add_argument("--quiet", action="store_true", help="no notes on stderr")
+    return p
+
+
+def load(path: Path) -> list[tuple[Packet, int]]:
+    """The viewer's messages of ``path`` (the channels with a schema), in log-time order."""
+    try:
+        f = open(path, "rb")  # noqa: SIM115 (closed below)
+    except OSError as e:
+        raise UsageError(f"{path}: cannot read ({e.strerror or e})") from None
+    out: list[tuple[Packet, int]] = []
+    try:
+        with f:
+            schemas: dict[int, Schema] = {}
+            for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+                if schema is None or channel.schema_id == 0:
+                    continue
+                if schema.id not in schemas:
+                    schemas[schema.id] = Schema(schema.name, schema.encoding, schema.data)
+                packet = Packet(
+                    channel.topic, channel.message_encoding, schemas[schema.id], message.data
+                )
+                out.append((packet, message.log_time))
+    except Exception as e:  # a corrupt file may make the reader raise anything
+        raise UsageError(f"{path}: not a readable MCAP file ({type(e).__name__})") from None
+    if not out:
+        raise UsageError(f"{path}: no viewer channels (recorded before dias had a viewer?)")
+    return out
+
+
+class FirstSubscriber(ServerListener):
+    """A foxglove-sdk server listener that tells when a viewer first subscribes."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self.event.set()
+
+
+def play(view: LiveView, packets: list[tuple[Packet, int]], speed: float) -> None:
+    """Send ``packets`` with their recorded spacing divided by ``speed`` (0: no spacing)."""
+    start_wall, start_log = time.monotonic(), packets[0][1]
+    for packet, log_time in packets:
+        if speed > 0:
+            due = start_wall + (log_time - start_log) / 1e9 / speed
+            time.sleep(max(0.0, due - time.monotonic()))
+        view.sink(packet, log_time)
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+def replay(args: argparse.Namespace) -> str:
+    if not (math.isfinite(args.speed) and args.speed >= 0):
+        raise UsageError(f"--speed must be a number >= 0, got {args.speed}")
+    packets = load(args.recording)
+    note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
+    listener = FirstSubscriber()
+    view = LiveView(*args.port, name=PROG, listener=listener)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        for packet, _ in packets:  # every channel advertised before anyone connects
+            view.declare(packet)
+        if not args.no_wait:
+            note(f"waiting for a viewer at {view.url} (Foxglove: {view.ws_url})")
+            while not listener.event.wait(0.5):
+                pass
+            time.sleep(SETTLE_S)
+        span = (packets[-1][1] - packets[0][1]) / 1e9
+        while True:
+            note(f"playing {len(packets)} messages ({span:.1f} s recorded) at speed {args.speed:g}")
+            play(view, packets, args.speed)
+            if not args.loop:
+                break
+        time.sleep(SETTLE_S)  # the last messages still on their way to the viewer
+    finally:
+        view.close()
+    topics = len({p.topic for p, _ in packets})
+    return f"replayed {len(packets)} messages on {topics} channels of {args.recording}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``dias-view``; returns the exit status."""
+    return run_tool(PROG, build_parser(), argv, replay, bad_input=(ViewError,))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,261 @@
+"""What a viewer shows, rebuilt from the messages of a run: one frame per iteration.
+
+:class:`Scene` is fed the run's messages one by one, as a recorder hears them (the Zenoh
+recorder, ``dias-sim --record`` or ``--view``), and turns them into frames and events for
+dias.view.draw.  It trusts a message as ``dias-report`` does: decoded and validated against
+the run's map and swarm size, on the key its sender publishes it under, the first of its
+(robot, iteration), and within a small window of iterations around the frame being built,
+so a hostile or far-future message cannot bloat it or move the picture.
+
+A frame t is complete when every robot expected at t has published its estimate for t; a
+robot that is two iterations behind the swarm is taken as lost and the frame goes out
+without it.  The frames depend only on the messages' contents, not on their arrival order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.estimate.grid import Grid
+from agent.runinfo import RunInputs
+from dias.metrics import Estimate, wrmse
+from dias.sim import effective_scenario
+from fieldsim.scenario import Scenario, ScenarioError
+from swarm import keys
+from swarm.messages import (
+    ESTIMATE,
+    FIELD,
+    JOIN,
+    RUN,
+    SOURCES,
+    InvalidMessage,
+    Message,
+    run_event_info,
+    validate,
+)
+
+LAG = 2
+"""A frame waits for a robot until the swarm is this many iterations ahead of it."""
+KINDS = frozenset({ESTIMATE, SOURCES, JOIN, RUN})
+"""The message kinds a scene reads; a recorder need not decode the others."""
+INFO, WARNING = "info", "warning"
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot in a frame."""
+
+    position: tuple[float, float]
+    heading: float  # radians, the direction of its last move
+    mode: str
+    target: tuple[float, float] | None
+    trail: tuple[tuple[float, float], ...]  # its start, then each iteration's position
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The swarm at the end of iteration ``t``."""
+
+    t: int
+    robots: dict[int, Robot]
+    owner: np.ndarray  # per grid point, the robot whose cell holds it (-1: none reported)
+    mean: np.ndarray  # the stitched GP mean, each robot's inside its own cell
+    declared: dict[int, tuple[int, tuple[float, float]]]  # source id -> (robot, position)
+    wrmse: float
+    lost: tuple[int, ...]  # robots that dropped out at this frame
+
+
+@dataclass(frozen=True)
+class Event:
+    """A line for the run's log: who, what, how serious."""
+
+    level: str
+    name: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Setting:
+    """What does not change during a run: the map, the truth, the grid."""
+
+    scenario: Scenario
+    inputs: RunInputs
+    grid: Grid
+    truth: np.ndarray
+
+
+@dataclass
+class Scene:
+    """Frames and events of run ``run``, from its messages (see the module docstring)."""
+
+    run: str
+    setting: Setting | None = None
+    dropped: int = 0  # messages not believed
+    _scenario: Scenario | None = None
+    _inputs: RunInputs | None = None
+    _next: int = 0  # the frame being built
+    _pending: dict[int, dict[int, Estimate]] = field(default_factory=dict)
+    _trails: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
+    _headings: dict[int, float] = field(default_factory=dict)
+    _declared: dict[int, tuple[int, int, tuple[float, float]]] = field(default_factory=dict)
+    _lost: set[int] = field(default_factory=set)
+    _joins: dict[int, int] = field(default_factory=dict)  # robot -> iteration it rejoins at
+    _finished: set[int] = field(default_factory=set)
+    _done: set[int] = field(default_factory=set)  # robots that said every source is found
+
+    def wants(self, key: str) -> bool:
+        """Whether the message on ``key`` may matter (decode only those)."""
+        return keys.kind_of(self.run, key) in KINDS
+
+    def feed(self, key: str, msg: Message) -> tuple[list[Frame], list[Event]]:
+        """Take one message heard on ``key``; returns the frames it completes and its events.
+        Kinds a scene does not read, and other runs' keys, are ignored, not counted."""
+        if not self.wants(key):
+            return [], []
+        events: list[Event] = []
+        try:
+            believed = self._take(key, msg, events)
+        except (InvalidMessage, ScenarioError, KeyError, TypeError, ValueError):
+            believed = False
+        if not believed:
+            self.dropped += 1
+            return [], []
+        return self._emit(events), events
+
+    def close(self) -> tuple[list[Frame], list[Event]]:
+        """The frames still waiting for robots, at the end of the run, and their events."""
+        events: list[Event] = []
+        return self._emit(events, flush=True), events
+
+    def _take(self, key: str, msg: Message, events: list[Event]) -> bool:
+        if not keys.check_topic(self.run, key, msg):
+            return False
+        if msg.kind == RUN:
+            return self._run_event(msg, events)
+        s = self.setting
+        if s is None or not 0 <= msg.sender < s.inputs.n_robots or msg.t > s.inputs.max_iters:
+            return False
+        msg = validate(msg, bounds=s.scenario.map, n_robots=s.inputs.n_robots)
+        if msg.kind == ESTIMATE:
+            return self._estimate(msg, s)
+        if msg.kind == SOURCES:
+            self._sources(msg, events)
+        elif msg.kind == JOIN:
+            self._joins[msg.sender] = msg.t
+            events.append(Event(INFO, _name(msg.sender), f"rejoins at iteration {msg.t}"))
+        return True
+
+    def _run_event(self, msg: Message, events: list[Event]) -> bool:
+        info, event = run_event_info(msg), msg.body["event"]
+        if event == "scenario" and msg.sender == FIELD:
+            if self._scenario is not None:
+                return True  # the field repeats it for late joiners
+            self._scenario = sc = Scenario.from_dict(info["scenario"], "scenario event")
+            events.append(Event(INFO, "field", f"scenario {sc.name}: {len(sc.sources)} sources"))
+        elif event == "start" and msg.sender != FIELD:
+            inputs = RunInputs.from_dict(info)
+            self._inputs = self._inputs or inputs
+            if not 0 <= msg.sender < self._inputs.n_robots:
+                return False
+            events.append(Event(INFO, _name(msg.sender), f"starts ({inputs.policy})"))
+        elif event == "finish" and self._inputs is not None and msg.sender != FIELD:
+            if not 0 <= msg.sender < self._inputs.n_robots:
+                return False
+            self._finished.add(msg.sender)
+            n = info.get("iterations")
+            after = f" after {n} iterations" if isinstance(n, int) else ""
+            events.append(Event(INFO, _name(msg.sender), f"stops{after}"))
+        else:
+            return False
+        if self.setting is None and self._scenario is not None and self._inputs is not None:
+            self._set_up(self._scenario, self._inputs)
+        return True
+
+    def _set_up(self, scenario: Scenario, inputs: RunInputs) -> None:
+        n = inputs.n_robots
+        if scenario.n_robots < n:
+            raise ValueError("more robots than the scenario has starts")
+        sc = effective_scenario(scenario.with_robots(n), inputs.settings)
+        grid = Grid(sc.map, inputs.settings.grid_size)
+        self.setting = Setting(sc, inputs, grid, sc.field()(grid.points))
+        self._trails = {r: [tuple(map(float, sc.robot_starts[r]))] for r in range(n)}
+
+    def _estimate(self, msg: Message, s: Setting) -> bool:
+        if not self._next <= msg.t <= self._next + LAG:
+            return False
+        at = self._pending.setdefault(msg.t, {})
+        if msg.sender in at:
+            return False
+        at[msg.sender] = Estimate.of(msg, s.grid)
+        return True
+
+    def _sources(self, msg: Message, events: list[Event]) -> None:
+        for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
+            prev = self._declared.get(int(i))
+            if prev is None or (msg.t, msg.sender) < prev[:2]:
+                self._declared[int(i)] = (msg.t, msg.sender, (float(p[0]), float(p[1])))
+            if prev is None:
+                where = f"({p[0]:.2f}, {p[1]:.2f})"
+                events.append(
+                    Event(INFO, _name(msg.sender), f"declares source {i} at {where}, t={msg.t}")
+                )
+        if msg.body.get("done") and msg.sender not in self._done:
+            self._done.add(msg.sender)
+            events.append(Event(INFO, _name(msg.sender), "sees every source found"))
+
+    def _expected(self, t: int) -> set[int]:
+        n = self.setting.inputs.n_robots if self.setting else 0
+        return {
+            r
+            for r in range(n)
+            if r not in self._finished and (r not in self._lost or self._joins.get(r, t + 1) <= t)
+        }
+
+    def _emit(self, events: list[Event], flush: bool = False) -> list[Frame]:
+        frames: list[Frame] = []
+        while self.setting is not None and self._pending:
+            at = self._pending.get(self._next, {})
+            ahead = max(self._pending) >= self._next + LAG
+            if not (flush or ahead or (at and self._expected(self._next) <= set(at))):
+                break
+            self._pending.pop(self._next, None)
+            if at:  # else the recorder heard nothing of this iteration
+                frame = self._frame(self._next, at)
+                frames.append(frame)
+                events.extend(
+                    Event(WARNING, _name(r), f"lost: no estimate for iteration {frame.t}")
+                    for r in frame.lost
+                )
+            self._next += 1
+        return frames
+
+    def _frame(self, t: int, at: dict[int, Estimate]) -> Frame:
+        s = self.setting
+        assert s is not None
+        lost = tuple(sorted(self._expected(t) - set(at)))
+        self._lost.update(lost)
+        self._lost.difference_update(at)
+        owner = np.full(s.grid.n, -1)
+        mean = np.zeros(s.grid.n)
+        robots: dict[int, Robot] = {}
+        for r in sorted(at):
+            est = at[r]
+            owner[est.cell] = r
+            mean[est.cell] = est.mean_values()
+            trail = self._trails[r]
+            dx, dy = est.position[0] - trail[-1][0], est.position[1] - trail[-1][1]
+            if dx or dy:
+                self._headings[r] = math.atan2(dy, dx)
+            trail.append(est.position)
+            robots[r] = Robot(
+                est.position, self._headings.get(r, 0.0), est.mode, est.target, tuple(trail)
+            )
+        declared = {i: (r, p) for i, (ti, r, p) in self._declared.items() if ti <= t}
+        return Frame(t, robots, owner, mean, declared, wrmse(mean, s.truth), lost)
+
+
+def _name(robot: int) -> str:
+    return f"robot {robot}"

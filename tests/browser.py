@@ -1,0 +1,120 @@
+"""Headless Chromium driven over the DevTools protocol: load a page, wait for what it shows
+in its DOM, and take a screenshot.  Used by the browser test and by bench/screenshots.py."""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import json
+import shutil
+import socket
+import subprocess
+import tempfile
+import time
+import urllib.request
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from websockets.sync.client import ClientConnection, connect
+
+
+def chromium() -> str | None:
+    """The Chromium binary (Debian's package), or None."""
+    return next(
+        (p for n in ("chromium", "chromium-browser", "google-chrome") if (p := shutil.which(n))),
+        None,
+    )
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def browser(width: int = 1120, height: int = 800) -> Iterator[Page]:
+    """A headless Chromium with one blank page, ended on exit."""
+    binary = chromium()
+    assert binary is not None, "no chromium on PATH"
+    port = _free_port()
+    with tempfile.TemporaryDirectory() as profile:
+        proc = subprocess.Popen(
+            [
+                binary,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                f"--remote-debugging-port={port}",
+                f"--window-size={width},{height}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            with connect(_page_socket(port, proc), max_size=64 * 2**20) as ws:
+                yield Page(ws)
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def _page_socket(port: int, proc: subprocess.Popen) -> str:
+    deadline = time.monotonic() + 30
+    while True:
+        assert proc.poll() is None, "chromium exited"
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=2) as r:
+                pages = [t for t in json.load(r) if t["type"] == "page"]
+            if pages:
+                return pages[0]["webSocketDebuggerUrl"]
+        except OSError:
+            pass
+        assert time.monotonic() < deadline, "chromium's DevTools never answered"
+        time.sleep(0.2)
+
+
+class Page:
+    """One tab: navigate, evaluate, screenshot."""
+
+    def __init__(self, ws: ClientConnection) -> None:
+        self._ws = ws
+        self._id = 0
+
+    def _call(self, method: str, **params: Any) -> dict:
+        self._id += 1
+        self._ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
+        while True:
+            reply = json.loads(self._ws.recv(timeout=30))
+            if reply.get("id") == self._id:
+                assert "error" not in reply, reply["error"]
+                return reply["result"]
+
+    def goto(self, url: str) -> None:
+        self._call("Page.navigate", url=url)
+
+    def evaluate(self, expression: str) -> Any:
+        return self._call("Runtime.evaluate", expression=expression, returnByValue=True)[
+            "result"
+        ].get("value")
+
+    def wait_for(self, expression: str, ok: Callable[[Any], bool], timeout: float) -> Any:
+        """Evaluate ``expression`` until ``ok`` holds for its value; returns the value."""
+        deadline = time.monotonic() + timeout
+        while True:
+            value = self.evaluate(expression)
+            if ok(value):
+                return value
+            assert time.monotonic() < deadline, f"{expression} stayed {value!r}"
+            time.sleep(0.2)
+
+    def screenshot(self, path: Path) -> None:
+        data = self._call("Page.captureScreenshot", format="png")["data"]
+        path.write_bytes(base64.b64decode(data))
