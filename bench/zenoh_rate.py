@@ -2,6 +2,11 @@
 
     python bench/zenoh_rate.py --set paper3 --trials 0-2
     python bench/zenoh_rate.py --random-sources 10 --robots 10 --seed 1
+    python bench/zenoh_rate.py --set paper3 --trials 0-4 --viewer
+
+With ``--viewer`` each trial runs twice, alternately without and with a live viewer
+(``local.sh --view`` and a WebSocket client subscribed to every channel, reading all it
+is sent), and the table gives the ratio of the rates, pair by pair and as a median.
 
 Each trial runs through ``deploy/local.sh`` (field, recorder and one agent
 process per robot on loopback) and is measured from its recording alone:
@@ -17,10 +22,14 @@ process per robot on loopback) and is measured from its recording alone:
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import socket
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -62,6 +71,9 @@ def main() -> None:
     ap.add_argument("--random-sources", type=int)
     ap.add_argument("--robots", type=int)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--viewer", action="store_true", help="each trial without and with a live viewer"
+    )
     ap.add_argument("extra", nargs="*", help="more deploy/local.sh options, after --")
     a = ap.parse_args()
     if a.random_sources:
@@ -76,36 +88,94 @@ def main() -> None:
     for args in runs:
         if a.robots:
             args += ["--robots", str(a.robots)]
-        with tempfile.TemporaryDirectory() as out:
-            proc = subprocess.run(
-                [
-                    "bash",
-                    str(ROOT / "deploy" / "local.sh"),
-                    *args,
-                    *a.extra,
-                    "--out",
-                    out,
-                    "--quiet",
-                ],
-                capture_output=True,
-                text=True,
-                env={**os.environ, "DIAS_BIN": str(Path(sys.executable).parent)},
-            )
-            if proc.returncode != 0:
-                sys.exit(f"local.sh failed: {proc.stderr.strip().splitlines()[-1:]}")
-            m = measure(Path(out) / "run.mcap")
+        m, line = run_local([*args, *a.extra])
         rows.append(m)
-        print(
-            f"{' '.join(args)}: {m['iterations']} iterations at {m['rate']:.1f} it/s; "
-            f"per iteration: wall {m['wall_ms']:.1f} ms, slowest robot's compute "
-            f"{m['compute_ms']:.1f} ms, runtime overhead {m['overhead_ms']:.1f} ms "
-            f"(p90 {m['overhead_p90_ms']:.1f}) [medians]; {proc.stdout.strip()}"
-        )
+        if a.viewer:
+            v, _ = run_local([*args, *a.extra], viewer=True)
+            m["viewer_rate"], m["viewer_messages"] = v["rate"], v["viewer_messages"]
+            line += (
+                f"; with a viewer {v['rate']:.1f} it/s ({v['viewer_messages']} messages "
+                f"received), ratio {v['rate'] / m['rate']:.3f}"
+            )
+        print(f"{' '.join(args)}: {line}", flush=True)
     if len(rows) > 1:
         print(
             f"median over {len(rows)} runs: {np.median([r['rate'] for r in rows]):.1f} it/s, "
             f"overhead {np.median([r['overhead_ms'] for r in rows]):.1f} ms per iteration"
         )
+    if a.viewer:
+        ratios = [r["viewer_rate"] / r["rate"] for r in rows]
+        print(
+            f"with a viewer: median {np.median([r['viewer_rate'] for r in rows]):.2f} it/s "
+            f"against {np.median([r['rate'] for r in rows]):.2f}; ratio per pair "
+            f"{', '.join(f'{x:.3f}' for x in ratios)}, median {np.median(ratios):.3f}"
+        )
+
+
+def run_local(args: list[str], viewer: bool = False) -> tuple[dict, str]:
+    """One local.sh run, measured from its recording (with a viewer watching it live)."""
+    with tempfile.TemporaryDirectory() as out:
+        port = _free_port()
+        cmd = ["bash", str(ROOT / "deploy" / "local.sh"), *args, "--out", out, "--quiet"]
+        received = [0]
+        watcher = None
+        if viewer:
+            cmd += ["--view", str(port)]
+            watcher = threading.Thread(target=_drain, args=(port, received), daemon=True)
+            watcher.start()
+        proc = subprocess.run(
+            cmd,
+            capture_output=True,
+            text=True,
+            env={**os.environ, "DIAS_BIN": str(Path(sys.executable).parent)},
+        )
+        if proc.returncode != 0:
+            sys.exit(f"local.sh failed: {proc.stderr.strip().splitlines()[-1:]}")
+        if watcher is not None:
+            watcher.join(10)
+        m = measure(Path(out) / "run.mcap")
+    m["viewer_messages"] = received[0]
+    line = (
+        f"{m['iterations']} iterations at {m['rate']:.1f} it/s; "
+        f"per iteration: wall {m['wall_ms']:.1f} ms, slowest robot's compute "
+        f"{m['compute_ms']:.1f} ms, runtime overhead {m['overhead_ms']:.1f} ms "
+        f"(p90 {m['overhead_p90_ms']:.1f}) [medians]; {proc.stdout.strip()}"
+    )
+    return m, line
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _drain(port: int, received: list[int]) -> None:
+    """A viewer: subscribe to every channel the server advertises, read until it closes."""
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            ws = connect(f"ws://127.0.0.1:{port}/", subprotocols=["foxglove.sdk.v1"])
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                return
+            time.sleep(0.1)
+    with ws:
+        try:
+            for frame in ws:
+                if isinstance(frame, bytes):
+                    received[0] += 1
+                    continue
+                op = json.loads(frame)
+                if op["op"] == "advertise":
+                    subs = [{"id": c["id"], "channelId": c["id"]} for c in op["channels"]]
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        except ConnectionClosed:
+            pass
 
 
 if __name__ == "__main__":

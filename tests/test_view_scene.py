@@ -90,6 +90,15 @@ def test_hostile_messages_are_dropped_and_counted_and_change_nothing(run) -> Non
     _same(frames, _frames(name, keyed)[1])
 
 
+def test_made_up_source_ids_are_not_kept(run) -> None:
+    name, messages = run
+    keyed = _keyed(name, messages)
+    src = next(m for m in messages if m.kind == "sources")
+    fake = replace(src, body={"ids": list(range(3, 3003)), "positions": [(1.0, 1.0)] * 3000})
+    scene, frames = _frames(name, [*keyed, (keys.topic(name, fake), fake)])
+    assert len(scene._declared) <= 3 and all(i < 3 for f in frames for i in f.declared)
+
+
 def test_a_second_estimate_of_the_same_robot_and_iteration_is_not_believed(run) -> None:
     name, messages = run
     keyed = _keyed(name, messages)

@@ -158,7 +158,15 @@ def _entities(s: Setting, f: Frame) -> list[fm.SceneEntity]:
             texts=[_text(x0, y1 + 0.04 * side, f"t = {f.t}", 0.04 * side, (0.9, 0.9, 0.9))],
         ),
         _entity("cells", lines=[_borders(s, f.owner)]),
-        _entity("sources", cylinders=_sources(s, f), cubes=_declared(s, f)),
+        _entity(
+            "sources",
+            cylinders=_sources(s, f),
+            cubes=_declared(s, f),
+            texts=[
+                _text(p[0], p[1] - 0.04 * side, f"src {i}", 0.022 * side, (0.95, 0.95, 0.95))
+                for i, (_, p) in sorted(f.declared.items())
+            ],
+        ),
     ]
     for r, robot in sorted(f.robots.items()):
         rgb = PALETTE[r % len(PALETTE)]

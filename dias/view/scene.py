@@ -193,7 +193,10 @@ class Scene:
         return True
 
     def _sources(self, msg: Message, events: list[Event]) -> None:
+        n = len(self.setting.scenario.sources) if self.setting else 0
         for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
+            if not 0 <= i < n:  # the field hands out ids 0..n-1 only: a made-up one
+                continue
             prev = self._declared.get(int(i))
             if prev is None or (msg.t, msg.sender) < prev[:2]:
                 self._declared[int(i)] = (msg.t, msg.sender, (float(p[0]), float(p[1])))
