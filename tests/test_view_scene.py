@@ -3,6 +3,7 @@ view's front (dias.view.live) as a plain HTTP client sees it."""
 
 from __future__ import annotations
 
+import contextlib
 import random
 import socket
 import urllib.error
@@ -141,3 +142,51 @@ def test_a_taken_port_is_a_one_line_error() -> None:
         s.listen()
         with pytest.raises(ViewError, match=r"cannot serve the view on 127\.0\.0\.1:"):
             LiveView("127.0.0.1", s.getsockname()[1])
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        kb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+    return kb / 1024
+
+
+def test_a_viewer_that_stops_reading_never_blocks_or_bloats_the_logger() -> None:
+    """A client subscribes to a channel and then reads nothing: 3000 messages of 10 kB
+    (30 MB) are logged without the logger waiting, and what waits for the client is its
+    bounded queue, not the 30 MB."""
+    import json as _json
+    import threading
+
+    from websockets.sync.client import connect
+
+    from dias.view.draw import Packet
+    from swarm.mcaplog import Schema
+
+    view = LiveView("127.0.0.1", _free_port())
+    packet = Packet("/blob", "json", Schema("blob", "jsonschema", b"{}"), b"0" * 10_000)
+    view.declare(packet)
+    try:
+        with connect(view.ws_url, subprotocols=["foxglove.sdk.v1"]) as ws:
+            ws.recv(timeout=10)  # serverInfo
+            advertised = _json.loads(ws.recv(timeout=10))["channels"]
+            sub = [{"id": 1, "channelId": advertised[0]["id"]}]
+            ws.send(_json.dumps({"op": "subscribe", "subscriptions": sub}))
+            for i in range(200):  # until the first message arrives: it is subscribed
+                view.sink(packet, i)
+                with contextlib.suppress(TimeoutError):
+                    if isinstance(ws.recv(timeout=0.05), bytes):
+                        break
+            else:
+                pytest.fail("the subscription never took")
+            # from now on the client reads nothing (websockets stops reading the socket
+            # once 16 frames wait, so the backlog is the server's, as with a stuck browser)
+            before = _rss_mb()
+            logger = threading.Thread(
+                target=lambda: [view.sink(packet, i) for i in range(3000)], daemon=True
+            )
+            logger.start()
+            logger.join(60)
+            assert not logger.is_alive(), "logging waited for the viewer"
+            assert _rss_mb() - before < 15, "what was logged piled up in memory"
+    finally:
+        view.close()
