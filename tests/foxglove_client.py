@@ -13,36 +13,39 @@ from collections.abc import Iterator
 from typing import Any
 
 from foxglove_reader import message_class
+from websockets.exceptions import ConnectionClosed, InvalidHandshake
 from websockets.sync.client import connect
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 MESSAGE_DATA = 0x01
 
 
-def connect_when_up(url: str, timeout: float) -> Any:
-    """A connection to ``url``, retried until the server listens."""
+def connect_when_up(url: str, timeout: float, subprotocols: list[str]) -> Any:
+    """A connection to ``url`` offering ``subprotocols``, retried until the server listens."""
     deadline = time.monotonic() + timeout
     while True:
         try:
-            return connect(url, subprotocols=SUBPROTOCOLS, open_timeout=5, max_size=2**24)
-        except OSError:
+            return connect(url, subprotocols=subprotocols, open_timeout=5, max_size=2**24)
+        except (OSError, InvalidHandshake):  # not listening yet, or not answering yet
             assert time.monotonic() < deadline, f"nothing listened at {url}"
             time.sleep(0.2)
 
 
-def messages(url: str, topics: set[str], timeout: float) -> Iterator[tuple[str, int, Any]]:
+def messages(
+    url: str, topics: set[str], timeout: float, subprotocols: list[str] = SUBPROTOCOLS
+) -> Iterator[tuple[str, int, Any]]:
     """(topic, log time ns, decoded message) for ``topics``, as they arrive, for at most
     ``timeout`` seconds (the caller stops early by leaving the loop)."""
     deadline = time.monotonic() + timeout
-    with connect_when_up(url, timeout) as ws:
-        assert ws.subprotocol in SUBPROTOCOLS
+    with connect_when_up(url, timeout, subprotocols) as ws:
+        assert ws.subprotocol == subprotocols[0], ws.subprotocol  # the one we prefer
         info = json.loads(ws.recv(timeout=10))
         assert info["op"] == "serverInfo"
         decoders: dict[int, tuple[str, Any]] = {}  # subscription id -> (topic, decode)
         while time.monotonic() < deadline:
             try:
                 frame = ws.recv(timeout=max(0.1, deadline - time.monotonic()))
-            except TimeoutError:
+            except (TimeoutError, ConnectionClosed):  # time is up, or the server is gone
                 return
             if isinstance(frame, str):
                 op = json.loads(frame)
@@ -70,13 +73,15 @@ def _decoder(channel: dict) -> Any:
     return cls.FromString
 
 
-def successive_poses(url: str, timeout: float, want: int) -> dict[int, list[tuple]]:
+def successive_poses(
+    url: str, timeout: float, want: int, subprotocols: list[str] = SUBPROTOCOLS
+) -> dict[int, list[tuple]]:
     """Iteration -> robot positions, read live until ``want`` successive iterations have
     poses (pairing each /poses with the /metrics of the same frame by their log time)."""
     iteration_at: dict[int, int] = {}  # log time -> iteration
     poses_at: dict[int, list[tuple]] = {}
     got: dict[int, list[tuple]] = {}
-    for topic, log_time, msg in messages(url, {"/poses", "/metrics"}, timeout):
+    for topic, log_time, msg in messages(url, {"/poses", "/metrics"}, timeout, subprotocols):
         if topic == "/metrics":
             iteration_at[log_time] = msg["iteration"]
         else:

@@ -47,12 +47,25 @@ def live(tmp_path_factory):
         env=ENV,
     )
     got: dict = {}
-    watcher = threading.Thread(
-        target=lambda: got.update(successive_poses(f"ws://127.0.0.1:{port}/", 90, 10))
-    )
+    failed: list[BaseException] = []
+
+    def watch() -> None:
+        try:
+            got.update(successive_poses(f"ws://127.0.0.1:{port}/", 90, 10))
+        except BaseException as e:  # reported by the test, with the run's logs
+            failed.append(e)
+
+    watcher = threading.Thread(target=watch)
     watcher.start()
     try:
-        yield {"port": port, "out": out, "proc": proc, "got": got, "watcher": watcher}
+        yield {
+            "port": port,
+            "out": out,
+            "proc": proc,
+            "got": got,
+            "watcher": watcher,
+            "failed": failed,
+        }
     finally:
         watcher.join(100)
         try:
@@ -62,6 +75,11 @@ def live(tmp_path_factory):
             stdout, stderr = proc.communicate()
         assert proc.returncode == 0, stderr
         assert "all 3 sources found" in stdout
+
+
+def _logs(out: Path) -> str:
+    logs = sorted((out / "logs").glob("*.log"))
+    return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in logs)
 
 
 def _longest_successive(iterations) -> list[int]:
@@ -92,8 +110,9 @@ def test_the_page_in_headless_chromium_shows_the_robots(live) -> None:
 def test_a_websocket_client_decodes_poses_of_10_successive_iterations(live) -> None:
     live["watcher"].join(100)
     got = live["got"]
+    assert not live["failed"], f"the client failed: {live['failed'][0]!r}; {_logs(live['out'])}"
     run = _longest_successive(got)
-    assert len(run) >= 10, sorted(got)
+    assert len(run) >= 10, f"{sorted(got)}; {_logs(live['out'])}"
     assert all(len(got[t]) == 3 for t in run)
     live["proc"].wait(120)  # then the poses seen live are those the run scored
     result = json.loads((live["out"] / "result.json").read_text())
@@ -102,6 +121,8 @@ def test_a_websocket_client_decodes_poses_of_10_successive_iterations(live) -> N
 
 
 def test_dias_view_replays_a_recording_to_the_same_client(tmp_path) -> None:
+    """...offering only the protocol's older name (foxglove.websocket.v1), which the front
+    renames for the SDK's server."""
     port = _free_port()
     proc = subprocess.Popen(
         [str(BIN / "dias-view"), str(RECORDING), "--port", str(port), "--speed", "2"],
@@ -110,7 +131,7 @@ def test_dias_view_replays_a_recording_to_the_same_client(tmp_path) -> None:
         text=True,
     )
     try:
-        got = successive_poses(f"ws://127.0.0.1:{port}/", 30, 14)
+        got = successive_poses(f"ws://127.0.0.1:{port}/", 30, 14, ["foxglove.websocket.v1"])
         stdout, stderr = proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:

@@ -3,8 +3,9 @@
 ``foxglove-sdk``'s server speaks the protocol (subprotocol ``foxglove.sdk.v1``; Foxglove
 and our page connect to it), but it answers nothing else, so it listens on a free loopback
 port inside and :class:`Front` owns the port the user names: a WebSocket upgrade is passed
-through to the SDK's server byte for byte, a plain ``GET /`` gets the page
-(dias/view/page.html, no build step, nothing fetched).
+through to the SDK's server byte for byte (for a client offering only the protocol's older
+name, ``foxglove.websocket.v1``, with the name changed in the handshake), a plain
+``GET /`` gets the page (dias/view/page.html, no build step, nothing fetched).
 
 Nothing here can slow a swarm.  With no client subscribed a packet is dropped at once by
 the SDK; a slow client has a queue of :data:`BACKLOG` messages, the oldest dropped when it
@@ -31,7 +32,11 @@ MAX_CLIENTS = 16
 MAX_HEAD = 16 * 1024
 """Largest request head the front reads; a larger one gets 431 and is closed."""
 HEAD_TIMEOUT_S = 10.0
-SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
+SDK, LEGACY = "foxglove.sdk.v1", "foxglove.websocket.v1"
+"""The SDK's server speaks only the first; clients of the protocol's older name (older
+Lichtblick releases, PlotJuggler, clients written for foxglove_bridge 0.8) offer only the
+second.  The two are one protocol under two names, so the front renames it in the
+handshake, and such a client connects too."""
 
 
 class ViewError(RuntimeError):
@@ -173,7 +178,11 @@ class Front:
                 for k, _, v in (x.partition(":") for x in lines[1:])
             }
             if "websocket" in headers.get("upgrade", ""):
-                await self._relay(head, reader, writer)
+                offered = {x.strip() for x in headers.get("sec-websocket-protocol", "").split(",")}
+                legacy = SDK not in offered and LEGACY in offered
+                await self._relay(
+                    _with_subprotocol(head, SDK) if legacy else head, reader, writer, legacy
+                )
             elif method in ("GET", "HEAD") and path.partition("?")[0] in ("/", "/index.html"):
                 body = self._page if method == "GET" else b""
                 await _respond(writer, 200, "text/html; charset=utf-8", body, len(self._page))
@@ -181,15 +190,40 @@ class Front:
                 await _respond(writer, 404, "text/plain", b"not found: the page is at /\n")
 
     async def _relay(
-        self, head: bytes, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+        self,
+        head: bytes,
+        reader: asyncio.StreamReader,
+        writer: asyncio.StreamWriter,
+        legacy: bool,
     ) -> None:
+        """Pass the connection through; for a ``legacy`` client, the server's answer names
+        the subprotocol the client asked for (the two differ in name only)."""
         try:
-            up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.inner)
+            up_reader, up_writer = await asyncio.open_connection(
+                "127.0.0.1", self.inner, limit=MAX_HEAD
+            )
         except OSError:
             await _respond(writer, 502, "text/plain", b"the Foxglove server is gone\n")
             return
         up_writer.write(head)
+        if legacy:
+            try:
+                answer = await asyncio.wait_for(up_reader.readuntil(b"\r\n\r\n"), HEAD_TIMEOUT_S)
+            except (asyncio.IncompleteReadError, asyncio.TimeoutError, asyncio.LimitOverrunError):
+                up_writer.close()
+                writer.close()
+                return
+            writer.write(_with_subprotocol(answer, LEGACY))
         await asyncio.gather(_pipe(reader, up_writer), _pipe(up_reader, writer))
+
+
+def _with_subprotocol(head: bytes, name: str) -> bytes:
+    """An HTTP head whose Sec-WebSocket-Protocol header names ``name`` alone."""
+    lines = head.split(b"\r\n")
+    for i, line in enumerate(lines):
+        if line.lower().startswith(b"sec-websocket-protocol:"):
+            lines[i] = b"Sec-WebSocket-Protocol: " + name.encode()
+    return b"\r\n".join(lines)
 
 
 def _family(host: str) -> socket.AddressFamily:
