@@ -125,7 +125,7 @@ def test_dias_view_replays_a_recording_to_the_same_client(tmp_path) -> None:
     renames for the SDK's server."""
     port = _free_port()
     proc = subprocess.Popen(
-        [str(BIN / "dias-view"), str(RECORDING), "--port", str(port), "--speed", "2"],
+        [str(BIN / "dias-view"), str(RECORDING), "--port", str(port), "--speed", "2", "--exit"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -155,7 +155,9 @@ def _entities(s: Setting, f: Frame) -> list[fm.SceneEntity]:
         _entity(
             "map",
             lines=[_line([(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)], (0.6, 0.6, 0.6))],
-            texts=[_text(x0, y1 + 0.04 * side, f"t = {f.t}", 0.04 * side, (0.9, 0.9, 0.9))],
+            texts=[
+                _text((x0 + x1) / 2, y1 + 0.04 * side, f"t = {f.t}", 0.04 * side, (0.9, 0.9, 0.9))
+            ],
         ),
         _entity("cells", lines=[_borders(s, f.owner)]),
         _entity(

@@ -6,7 +6,8 @@ page as ``--view`` (dias.view.live): Foxglove connects to ``ws://HOST:PORT``, a 
 opens ``http://HOST:PORT/``.  It waits for a viewer to subscribe before it plays, so that
 nothing is missed.
 
-Exit status: 0 when the recording was played, 2 for bad input (a missing or unreadable
+Exit status: 0 when the recording was played (with ``--exit``; without it, it serves
+until Ctrl-C or SIGTERM), 2 for bad input (a missing or unreadable
 file, not MCAP, no viewer channels, a taken port), 130 when interrupted.
 """
 
@@ -59,6 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
         "what overflows its queue)",
     )
     p.add_argument("--loop", action="store_true", help="play again from the start, until Ctrl-C")
+    p.add_argument(
+        "--exit",
+        action="store_true",
+        help="exit when played (default: keep serving, so a viewer keeps the last frame, "
+        "until Ctrl-C)",
+    )
     p.add_argument(
         "--no-wait", action="store_true", help="play at once, without waiting for a viewer"
     )
@@ -139,6 +146,9 @@ def replay(args: argparse.Namespace) -> str:
             if not args.loop:
                 break
         time.sleep(SETTLE_S)  # the last messages still on their way to the viewer
+        if not args.exit:
+            note("played; serving the last frame until Ctrl-C")
+            threading.Event().wait()
     finally:
         view.close()
     topics = len({p.topic for p, _ in packets})
