@@ -235,13 +235,13 @@ def run(
             restarts=failures[1],
             recorder=observer,
         )
-        if stream is not None:
-            stream.close()
         # the run ends early when every source is found: show the bar complete there
         bar.total = max(bar.n, 1)
         bar.refresh()
     finally:
         bar.close()
+        if stream is not None:  # also on Ctrl-C: the frames still waiting are recorded
+            stream.close()
         if recording is not None:
             recording.close()
 
