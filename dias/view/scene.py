@@ -92,19 +92,25 @@ class Scene:
     """Frames and events of run ``run``, from its messages (see the module docstring)."""
 
     run: str
-    setting: Setting | None = None
-    dropped: int = 0  # messages not believed
-    _scenario: Scenario | None = None
-    _inputs: RunInputs | None = None
-    _next: int = 0  # the frame being built
-    _pending: dict[int, dict[int, Estimate]] = field(default_factory=dict)
-    _trails: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
-    _headings: dict[int, float] = field(default_factory=dict)
-    _declared: dict[int, tuple[int, int, tuple[float, float]]] = field(default_factory=dict)
-    _lost: set[int] = field(default_factory=set)
-    _joins: dict[int, int] = field(default_factory=dict)  # robot -> iteration it rejoins at
-    _finished: set[int] = field(default_factory=set)
-    _done: set[int] = field(default_factory=set)  # robots that said every source is found
+    setting: Setting | None = field(default=None, init=False)
+    dropped: int = field(default=0, init=False)  # messages not believed
+    _scenario: Scenario | None = field(default=None, init=False)
+    _inputs: RunInputs | None = field(default=None, init=False)
+    _next: int = field(default=0, init=False)  # the frame being built
+    _pending: dict[int, dict[int, Estimate]] = field(default_factory=dict, init=False)
+    _trails: dict[int, list[tuple[float, float]]] = field(default_factory=dict, init=False)
+    _headings: dict[int, float] = field(default_factory=dict, init=False)
+    _declared: dict[int, tuple[int, int, tuple[float, float]]] = field(
+        default_factory=dict, init=False
+    )
+    _lost: set[int] = field(default_factory=set, init=False)
+    _joins: dict[int, int] = field(
+        default_factory=dict, init=False
+    )  # robot -> iteration it rejoins at
+    _finished: set[int] = field(default_factory=set, init=False)
+    _done: set[int] = field(
+        default_factory=set, init=False
+    )  # robots that said every source is found
 
     def wants(self, key: str) -> bool:
         """Whether the message on ``key`` may matter (decode only those)."""
