@@ -130,3 +130,17 @@ def test_the_layout_in_docs_is_the_one_the_code_builds() -> None:
     panels = json.dumps(json.loads(path.read_text()))
     for needed in ('"ThreeDee"', '"Plot"', '"Log"', '"/metrics.wrmse"', '"/log"', '"/scene"'):
         assert needed in panels
+
+
+def test_a_restarted_robot_is_logged_as_rejoining_and_comes_back(tmp_path: Path) -> None:
+    argv = ["--out", str(tmp_path), "--record", str(tmp_path / "run.mcap"), "--quiet"]
+    failures = ["--kill", "1@10", "--restart", "1@20", "--max-iters", "40", "--no-figure"]
+    assert sim_main([*argv, *failures]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    at = result["robots_rejoined"][0]["at"]  # 25: the restart's iteration + the join's lead
+    _, messages = decode_viewer_channels(tmp_path / "run.mcap")
+    lines = [(m.name, m.message) for m in messages["/log"]]
+    assert ("robot 1", "lost: no estimate for iteration 10") in lines
+    assert ("robot 1", f"rejoins at iteration {at}") in lines
+    counts = {m["iteration"]: m["robots"] for m in messages["/metrics"]}
+    assert [counts[t] for t in (9, 10, at - 1, at)] == [3, 2, 2, 3]
