@@ -103,8 +103,14 @@ def test_the_page_in_headless_chromium_shows_the_robots(live) -> None:
         ARTEFACTS.mkdir(parents=True, exist_ok=True)
         shot = ARTEFACTS / "live-view.png"
         page.screenshot(shot)
+        seen = json.loads(page.evaluate(STATUS))  # iteration and poses of one frame
     assert '"connected":"true"' in status
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 10_000
+    # the page's own protobuf decoder read the poses the run scored
+    live["proc"].wait(120)
+    result = json.loads((live["out"] / "result.json").read_text())
+    t = int(seen["iteration"])
+    assert json.loads(seen["poses"]) == [tr[t + 1] for tr in result["trajectories"]]
 
 
 def test_a_websocket_client_decodes_poses_of_10_successive_iterations(live) -> None:

@@ -17,7 +17,9 @@ topic           schema                  what
 ``/metrics``    dias.Metrics (JSON)     iteration, WRMSE, sources found, robots
 ==============  ======================  ==================================================
 
-Everything is in the frame ``map``: metres, z up, the map in the x-y plane.
+Everything is in the frame ``map``: metres, z up, the map in the x-y plane.  A frame's
+messages share one log time and go out as ``/scene``, ``/poses``, ``/estimate``,
+``/truth``, ``/metrics``: the metrics last, so a viewer that has them has the whole frame.
 """
 
 from __future__ import annotations
