@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import math
 import signal
 import sys
 import textwrap
@@ -43,32 +42,10 @@ from agent.runinfo import RunInputs, finish_event, start_event
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from fieldsim.scenario import ScenarioError
 from swarm import transports
-from swarm.cliutil import RunFailed, run_tool
+from swarm.cliutil import RunFailed, number, run_tool
 from swarm.transport import RobotSpec, SwarmIncomplete, TransportSetupError
 
 PROG = "dias-agent"
-
-
-def start_timeout(text: str) -> float:
-    """--start-timeout: a finite number of seconds > 0 (checked when parsing)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
-    return value
-
-
-def period(text: str) -> float:
-    """--period: a finite number of seconds, 0 to 3600 (checked when parsing)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and 0 <= value <= 3600):
-        raise argparse.ArgumentTypeError(f"must be 0 to 3600 seconds, got {text}")
-    return value
 
 
 def transport_backend(name: str):
@@ -125,14 +102,14 @@ def build_parser(backend=None) -> argparse.ArgumentParser:
     g = add_loss_arguments(p)
     g.add_argument(
         "--start-timeout",
-        type=start_timeout,
+        type=number(0, above=True),
         default=30.0,
         metavar="SECONDS",
         help="how long to wait for every robot and the field to appear (default 30)",
     )
     p.add_argument(
         "--period",
-        type=period,
+        type=number(0, 3600),
         default=0.0,
         metavar="SECONDS",
         help="the robot's control period: each iteration lasts at least this long, as on a "

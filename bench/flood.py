@@ -20,10 +20,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from swarm.ports import free_ports
+
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
-from test_runtime import free_ports  # noqa: E402
 
 
 def rss_mb(pid: int) -> float:

@@ -29,22 +29,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from swarm.ports import free_port
 from swarm.watch import wait_for_iteration
 
 ROOT = Path(__file__).resolve().parent.parent
 KILLED = 1
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run(scenario: list[str], condition: str, args: argparse.Namespace, out: Path) -> dict:
-    port, name = _free_port(), f"rejoin-bench-{os.getpid()}-{out.name}"
+    port, name = free_port(), f"rejoin-bench-{os.getpid()}-{out.name}"
     cmd = ["bash", str(ROOT / "deploy" / "local.sh"), *scenario, "--run", name, "--insecure"]
     cmd += ["--port", str(port), "--period", str(args.period), "--out", str(out), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -23,13 +23,14 @@ import functools
 import http.server
 import os
 import re
-import socket
 import subprocess
 import sys
 import tarfile
 import tempfile
 import threading
 from pathlib import Path
+
+from swarm.ports import free_port
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the DevTools driver the browser test uses
@@ -42,12 +43,6 @@ PACKAGES = {
     "react-dom": "react-dom@18.2.0",
 }
 ITERATION = "document.getElementById('status').dataset.iteration"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def fetch_studio(cache: Path) -> Path:
@@ -90,7 +85,7 @@ def serve(folder: Path):
 
 
 def page_shot(run_dir: Path, out: Path) -> None:
-    port = _free_port()
+    port = free_port()
     cmd = ["bash", str(ROOT / "deploy" / "local.sh"), "--set", "paper3", "--trial", "0"]
     env = {**os.environ, "DIAS_BIN": str(BIN)}
     proc = subprocess.Popen(
@@ -107,7 +102,7 @@ def page_shot(run_dir: Path, out: Path) -> None:
 
 
 def foxglove_shot(recording: Path, cache: Path, out: Path) -> None:
-    port = _free_port()
+    port = free_port()
     view = subprocess.Popen(
         [str(BIN / "dias-view"), str(recording), "--port", str(port), "--quiet"]
     )

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -37,6 +36,7 @@ import numpy as np
 
 from swarm.codec import decode
 from swarm.mcaplog import read_mcap
+from swarm.ports import free_port
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -115,11 +115,11 @@ def main() -> None:
 def run_local(args: list[str], viewer: bool = False) -> tuple[dict, str]:
     """One local.sh run, measured from its recording (with a viewer watching it live)."""
     with tempfile.TemporaryDirectory() as out:
-        port = _free_port()
         cmd = ["bash", str(ROOT / "deploy" / "local.sh"), *args, "--out", out, "--quiet"]
         received = [0]
         watcher = None
         if viewer:
+            port = free_port()
             cmd += ["--view", str(port)]
             watcher = threading.Thread(target=_drain, args=(port, received), daemon=True)
             watcher.start()
@@ -144,15 +144,9 @@ def run_local(args: list[str], viewer: bool = False) -> tuple[dict, str]:
     return m, line
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _drain(port: int, received: list[int]) -> None:
     """A viewer: subscribe to every channel the server advertises, read until it closes."""
-    from websockets.exceptions import ConnectionClosed
+    from websockets.exceptions import ConnectionClosed, InvalidHandshake
     from websockets.sync.client import connect
 
     deadline = time.monotonic() + 60
@@ -160,7 +154,7 @@ def _drain(port: int, received: list[int]) -> None:
         try:
             ws = connect(f"ws://127.0.0.1:{port}/", subprotocols=["foxglove.sdk.v1"])
             break
-        except OSError:
+        except (OSError, InvalidHandshake):  # not listening, or not answering, yet
             if time.monotonic() > deadline:
                 return
             time.sleep(0.1)

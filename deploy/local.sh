@@ -117,14 +117,7 @@ else
 fi
 
 # N+1 free loopback ports: the field's, then one per robot.
-read -r -a PORTS <<<"$("$PY" - "$((N + 1))" <<'PYEOF'
-import socket, sys
-socks = [socket.socket() for _ in range(int(sys.argv[1]))]
-for s in socks:
-    s.bind(("127.0.0.1", 0))
-print(" ".join(str(s.getsockname()[1]) for s in socks))
-PYEOF
-)"
+read -r -a PORTS <<<"$("$PY" -m swarm.ports "$((N + 1))")"
 [ -n "$PORT" ] && PORTS[0]=$PORT
 SEED_EP="$SCHEME/127.0.0.1:${PORTS[0]}"
 

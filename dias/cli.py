@@ -9,7 +9,6 @@ line on stderr so that scripts and CI logs can show it as is.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import textwrap
 import time
@@ -33,7 +32,7 @@ from dias.view.stream import Sink, Stream, recording_sink
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from swarm import keys
-from swarm.cliutil import RunFailed, make_out_dir, run_tool
+from swarm.cliutil import RunFailed, make_out_dir, number, run_tool
 from swarm.loss import LossModel
 from swarm.mcaplog import LogClock, McapLog
 from swarm.messages import Message
@@ -113,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_view_argument(out)
     out.add_argument(
         "--view-rate",
-        type=float,
+        type=number(0),
         default=4.0,
         metavar="IT/S",
         help="with --view, at most this many iterations a second, so that a person can follow "
@@ -308,8 +307,6 @@ def sim_main(argv: list[str] | None = None) -> int:
         settings, params = make_settings(args, scenario)
         loss = make_loss(args, scenario.n_robots)
         failures = check_failures(args, scenario.n_robots)
-        if not (math.isfinite(args.view_rate) and args.view_rate >= 0):
-            raise UsageError(f"--view-rate must be a number >= 0, got {args.view_rate}")
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         view = None if args.view is None else LiveView(*args.view, name=PROG)

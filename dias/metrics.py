@@ -10,6 +10,7 @@ enters only at scoring time, through the scenario.
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,16 @@ class Estimate:
         return unpack_array(self.mean, int(self.cell.sum()))
 
 
+def stitch(estimates: Mapping[int, Estimate], n: int) -> np.ndarray:
+    """The swarm's estimate over ``n`` grid points: each robot's GP mean inside its own cell
+    (robots in id order; 0 where no robot's cell reaches)."""
+    mean = np.zeros(n)
+    for robot in sorted(estimates):
+        est = estimates[robot]
+        mean[est.cell] = est.mean_values()
+    return mean
+
+
 class RunLog:
     """Collects the per-iteration estimates and declarations of a swarm."""
 
@@ -100,11 +111,7 @@ class RunLog:
 
     def stitched_mean(self, t: int) -> np.ndarray:
         """The swarm estimate at t: each robot's GP mean inside its own cell."""
-        mean = np.zeros(self.grid.n)
-        for robot in sorted(self.estimates[t]):
-            est = self.estimates[t][robot]
-            mean[est.cell] = est.mean_values()
-        return mean
+        return stitch(self.estimates[t], self.grid.n)
 
     def result(self, scenario: Scenario, max_iters: int) -> dict:
         """The scored run: iterations, success, WRMSE curve, paths and timings."""

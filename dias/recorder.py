@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -31,7 +30,7 @@ import zenoh
 from dias.view.live import LiveView, ViewError, add_view_argument
 from dias.view.stream import Sink, Stream, recording_sink
 from swarm import keys, pki, zsession
-from swarm.cliutil import OneLineParser, UsageError, run_tool
+from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 from swarm.mcaplog import JSON, MSGPACK, LogClock, McapLog
 from swarm.messages import MAX_MESSAGE_BYTES
 from swarm.transport import TransportStats
@@ -61,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--linger",
-        type=float,
+        type=number(0),
         default=0.5,
         metavar="S",
         help="with --exit-when-done, keep recording S seconds after the last robot left, "
@@ -147,8 +146,6 @@ def _check(args: argparse.Namespace) -> Path:
         keys.check_run_name(args.run)
     except ValueError as e:
         raise UsageError(f"--run: {e}") from None
-    if not (math.isfinite(args.linger) and args.linger >= 0):
-        raise UsageError(f"--linger must be a number >= 0, got {args.linger}")
     out: Path = args.out if args.out is not None else Path(f"{args.run}.mcap")
     if out.is_dir():
         raise UsageError(f"--out {out} is a directory")

@@ -7,7 +7,6 @@ import base64
 import contextlib
 import json
 import shutil
-import socket
 import subprocess
 import tempfile
 import time
@@ -18,6 +17,8 @@ from typing import Any
 
 from websockets.sync.client import ClientConnection, connect
 
+from swarm.ports import free_port
+
 
 def chromium() -> str | None:
     """The Chromium binary (Debian's package), or None."""
@@ -27,18 +28,12 @@ def chromium() -> str | None:
     )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextlib.contextmanager
 def browser(width: int = 1120, height: int = 800) -> Iterator[Page]:
     """A headless Chromium with one blank page, ended on exit."""
     binary = chromium()
     assert binary is not None, "no chromium on PATH"
-    port = _free_port()
+    port = free_port()
     with tempfile.TemporaryDirectory() as profile:
         proc = subprocess.Popen(
             [

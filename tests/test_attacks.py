@@ -18,13 +18,14 @@ import time
 from pathlib import Path
 
 import pytest
-from test_runtime import BIN, ENV, LOCAL_SH, free_ports
+from test_runtime import BIN, ENV, LOCAL_SH
 
 from dias.cli import sim_main
 from swarm import keys
 from swarm.codec import decode, encode
 from swarm.mcaplog import McapLog, read_mcap
 from swarm.messages import Message
+from swarm.ports import free_ports
 
 ATTACKER = Path(__file__).with_name("attacker.py")
 SCENE = ["--set", "paper3", "--trial", "0"]

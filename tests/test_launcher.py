@@ -11,8 +11,9 @@ import time
 from pathlib import Path
 
 import pytest
-from test_runtime import ENV, LOCAL_SH, free_ports, local_cmd
+from test_runtime import ENV, LOCAL_SH, local_cmd
 
+from swarm.ports import free_ports
 from swarm.watch import wait_for_iteration
 
 

@@ -21,15 +21,10 @@ from swarm import keys
 from swarm.codec import decode, encode
 from swarm.mcaplog import read_mcap
 from swarm.messages import Message
+from swarm.ports import free_port
 
 RUN = "t1"
 READY = "recording "
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait_listening(port: int, proc: subprocess.Popen, timeout: float = 10.0) -> None:
@@ -46,7 +41,7 @@ def _wait_listening(port: int, proc: subprocess.Popen, timeout: float = 10.0) ->
 @contextlib.contextmanager
 def _recorder(out: Path, *extra: str) -> Iterator[tuple[subprocess.Popen, str]]:
     """A running dias-recorder listening on a free port, killed at the end whatever happens."""
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     cmd = [sys.executable, "-m", "dias.recorder", "--run", RUN, "--listen", endpoint]
     proc = subprocess.Popen(

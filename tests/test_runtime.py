@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ from fieldsim import paper_trial
 from swarm.codec import decode
 from swarm.mcaplog import read_mcap
 from swarm.messages import run_event_info
+from swarm.ports import free_ports
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,16 +36,6 @@ ENV = {**os.environ, "DIAS_BIN": str(BIN), "PATH": f"{BIN}{os.pathsep}{os.enviro
 def local_cmd(*args: str) -> list[str]:
     """deploy/local.sh on paper3 trial 0 with ``args``."""
     return ["bash", str(LOCAL_SH), "--set", "paper3", "--trial", "0", *args]
-
-
-def free_ports(n: int) -> list[int]:
-    socks = [socket.socket() for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def start(cmd: list[str]) -> subprocess.Popen:

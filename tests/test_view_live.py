@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import threading
@@ -18,6 +17,8 @@ from browser import browser, chromium
 from foxglove_client import successive_poses
 from foxglove_reader import decode_viewer_channels
 
+from swarm.ports import free_port
+
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
 ARTEFACTS = Path(os.environ.get("DIAS_TEST_ARTEFACTS", ROOT / "test-artefacts"))
@@ -26,18 +27,12 @@ ENV = {**os.environ, "DIAS_BIN": str(BIN), "PATH": f"{BIN}{os.pathsep}{os.enviro
 STATUS = "JSON.stringify(Object.assign({}, document.getElementById('status').dataset))"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     """local.sh on paper3 trial 0 with --view, paced to 0.4 s an iteration so that a viewer
     sees it run; the client and the browser watch it at the same time."""
     out = tmp_path_factory.mktemp("live")
-    port = _free_port()
+    port = free_port()
     cmd = ["bash", str(ROOT / "deploy" / "local.sh"), "--set", "paper3", "--trial", "0"]
     proc = subprocess.Popen(
         [*cmd, "--view", str(port), "--period", "0.4", "--out", str(out)],
@@ -129,7 +124,7 @@ def test_a_websocket_client_decodes_poses_of_10_successive_iterations(live) -> N
 def test_dias_view_replays_a_recording_to_the_same_client(tmp_path) -> None:
     """...offering only the protocol's older name (foxglove.websocket.v1), which the front
     renames for the SDK's server."""
-    port = _free_port()
+    port = free_port()
     proc = subprocess.Popen(
         [str(BIN / "dias-view"), str(RECORDING), "--port", str(port), "--speed", "2", "--exit"],
         stdout=subprocess.PIPE,
@@ -156,7 +151,10 @@ def test_dias_view_refuses_bad_input_in_one_line(tmp_path) -> None:
     for argv, says in (
         ([str(tmp_path / "missing.mcap")], "cannot read"),
         ([str(raw)], "not a readable MCAP file"),
-        ([str(tmp_path / "copy.mcap"), "--speed", "nan"], "--speed must be"),
+        (
+            [str(tmp_path / "copy.mcap"), "--speed", "nan"],
+            "argument --speed: must be a finite number",
+        ),
         ([str(tmp_path / "copy.mcap"), "--port", "70000"], "PORT in 1-65535"),
     ):
         proc = subprocess.run(

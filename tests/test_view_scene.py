@@ -4,8 +4,10 @@ view's front (dias.view.live) as a plain HTTP client sees it."""
 from __future__ import annotations
 
 import contextlib
+import itertools
 import random
 import socket
+import time
 import urllib.error
 import urllib.request
 from dataclasses import replace
@@ -19,6 +21,7 @@ from dias.view.scene import Scene
 from fieldsim import paper_trial
 from swarm import keys
 from swarm.messages import ESTIMATE, RUN, Message
+from swarm.ports import free_port
 
 ITERS = 12
 
@@ -111,14 +114,8 @@ def test_a_second_estimate_of_the_same_robot_and_iteration_is_not_believed(run) 
     assert scene.dropped == 1 and frames[2].robots[est.sender].position == est.body["position"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_the_front_serves_the_page_and_nothing_else() -> None:
-    view = LiveView("127.0.0.1", _free_port())
+    view = LiveView("127.0.0.1", free_port())
     try:
         with urllib.request.urlopen(view.url, timeout=10) as r:
             body = r.read()
@@ -162,7 +159,7 @@ def test_a_viewer_that_stops_reading_never_blocks_or_bloats_the_logger() -> None
     from dias.view.draw import Packet
     from swarm.mcaplog import Schema
 
-    view = LiveView("127.0.0.1", _free_port())
+    view = LiveView("127.0.0.1", free_port())
     packet = Packet("/blob", "json", Schema("blob", "jsonschema", b"{}"), b"0" * 10_000)
     view.declare(packet)
     try:
@@ -190,3 +187,23 @@ def test_a_viewer_that_stops_reading_never_blocks_or_bloats_the_logger() -> None
             assert _rss_mb() - before < 15, "what was logged piled up in memory"
     finally:
         view.close()
+
+
+def test_a_replay_plays_a_long_pause_as_two_seconds() -> None:
+    """A recording whose log times jump (here by 10^6 s) does not stall dias-view."""
+    from dias.view.draw import Packet
+    from dias.view.replay import MAX_PAUSE_S, play
+    from swarm.mcaplog import Schema
+
+    sent: list[tuple[float, int]] = []
+
+    class Sink:
+        def sink(self, packet: Packet, ns: int) -> None:
+            sent.append((time.monotonic(), ns))
+
+    p = Packet("/x", "json", Schema("x", "jsonschema", b"{}"), b"{}")
+    times = [0, 100_000_000, 10**15, 10**15 + 100_000_000]  # 0.1 s, 10^6 s, 0.1 s
+    play(Sink(), [(p, t) for t in times], speed=1.0)  # type: ignore[arg-type]
+    gaps = [b[0] - a[0] for a, b in itertools.pairwise(sent)]
+    assert [ns for _, ns in sent] == times
+    assert 0.09 < gaps[0] < 0.5 and MAX_PAUSE_S - 0.01 < gaps[1] < MAX_PAUSE_S + 0.5

@@ -23,6 +23,7 @@ import threading
 from importlib import resources
 
 import foxglove
+from foxglove.websocket import ServerListener
 
 from dias.view.draw import Packet
 
@@ -71,7 +72,12 @@ class LiveView:
     """The SDK's server and its front on ``host:port``; :meth:`sink` feeds it packets."""
 
     def __init__(
-        self, host: str, port: int, *, name: str = "dias", listener: object | None = None
+        self,
+        host: str,
+        port: int,
+        *,
+        name: str = "dias",
+        listener: ServerListener | None = None,
     ) -> None:
         self.context = foxglove.Context()
         try:

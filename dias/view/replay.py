@@ -14,7 +14,6 @@ file, not MCAP, no viewer channels, a taken port), 130 when interrupted.
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 import threading
@@ -27,12 +26,14 @@ from mcap.reader import make_reader
 
 from dias.view.draw import Packet
 from dias.view.live import LiveView, ViewError, view_address
-from swarm.cliutil import OneLineParser, UsageError, run_tool
+from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 from swarm.mcaplog import Schema
 
 PROG = "dias-view"
 SETTLE_S = 0.3
 """After the first subscription, how long a viewer has to subscribe to its other channels."""
+MAX_PAUSE_S = 2.0
+"""The longest pause played between two messages, whatever the recording says."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--speed",
-        type=float,
+        type=number(0),
         default=1.0,
         metavar="X",
         help="X times as fast as recorded (default 1; 0: at once, and a slow viewer misses "
@@ -110,12 +111,15 @@ class FirstSubscriber(ServerListener):
 
 
 def play(view: LiveView, packets: list[tuple[Packet, int]], speed: float) -> None:
-    """Send ``packets`` with their recorded spacing divided by ``speed`` (0: no spacing)."""
-    start_wall, start_log = time.monotonic(), packets[0][1]
+    """Send ``packets`` with their recorded spacing divided by ``speed`` (0: no spacing); a
+    pause longer than :data:`MAX_PAUSE_S` (a recorder started long before the robots, or a
+    file's odd log times) is played as that long."""
+    due, last = time.monotonic(), packets[0][1]
     for packet, log_time in packets:
         if speed > 0:
-            due = start_wall + (log_time - start_log) / 1e9 / speed
+            due += min(max(0, log_time - last) / 1e9 / speed, MAX_PAUSE_S)
             time.sleep(max(0.0, due - time.monotonic()))
+        last = log_time
         view.sink(packet, log_time)
 
 
@@ -124,8 +128,6 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def replay(args: argparse.Namespace) -> str:
-    if not (math.isfinite(args.speed) and args.speed >= 0):
-        raise UsageError(f"--speed must be a number >= 0, got {args.speed}")
     packets = load(args.recording)
     note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
     listener = FirstSubscriber()

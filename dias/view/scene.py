@@ -21,7 +21,7 @@ import numpy as np
 
 from agent.estimate.grid import Grid
 from agent.runinfo import RunInputs
-from dias.metrics import Estimate, wrmse
+from dias.metrics import Estimate, stitch, wrmse
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
 from swarm import keys
@@ -99,18 +99,16 @@ class Scene:
     _next: int = field(default=0, init=False)  # the frame being built
     _pending: dict[int, dict[int, Estimate]] = field(default_factory=dict, init=False)
     _trails: dict[int, list[tuple[float, float]]] = field(default_factory=dict, init=False)
-    _headings: dict[int, float] = field(default_factory=dict, init=False)
+    # source id -> (iteration, robot, position) of its first declaration
     _declared: dict[int, tuple[int, int, tuple[float, float]]] = field(
         default_factory=dict, init=False
     )
     _lost: set[int] = field(default_factory=set, init=False)
-    _joins: dict[int, int] = field(
-        default_factory=dict, init=False
-    )  # robot -> iteration it rejoins at
+    # robot -> the iteration it rejoins at
+    _joins: dict[int, int] = field(default_factory=dict, init=False)
     _finished: set[int] = field(default_factory=set, init=False)
-    _done: set[int] = field(
-        default_factory=set, init=False
-    )  # robots that said every source is found
+    # robots that said every source is found
+    _done: set[int] = field(default_factory=set, init=False)
 
     def wants(self, key: str) -> bool:
         """Whether the message on ``key`` may matter (decode only those)."""
@@ -248,22 +246,25 @@ class Scene:
         self._lost.update(lost)
         self._lost.difference_update(at)
         owner = np.full(s.grid.n, -1)
-        mean = np.zeros(s.grid.n)
         robots: dict[int, Robot] = {}
         for r in sorted(at):
             est = at[r]
             owner[est.cell] = r
-            mean[est.cell] = est.mean_values()
             trail = self._trails[r]
-            dx, dy = est.position[0] - trail[-1][0], est.position[1] - trail[-1][1]
-            if dx or dy:
-                self._headings[r] = math.atan2(dy, dx)
             trail.append(est.position)
-            robots[r] = Robot(
-                est.position, self._headings.get(r, 0.0), est.mode, est.target, tuple(trail)
-            )
+            robots[r] = Robot(est.position, _heading(trail), est.mode, est.target, tuple(trail))
+        mean = stitch(at, s.grid.n)
         declared = {i: (r, p) for i, (ti, r, p) in self._declared.items() if ti <= t}
         return Frame(t, robots, owner, mean, declared, wrmse(mean, s.truth), lost)
+
+
+def _heading(trail: list[tuple[float, float]]) -> float:
+    """The direction of the last move along ``trail`` (0 if it never moved)."""
+    for i in range(len(trail) - 1, 0, -1):
+        (x0, y0), (x1, y1) = trail[i - 1], trail[i]
+        if x1 != x0 or y1 != y0:
+            return math.atan2(y1 - y0, x1 - x0)
+    return 0.0
 
 
 def _name(robot: int) -> str:
