@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,6 +17,7 @@ from dias.sim import simulate
 from fieldsim import paper_trial
 from fieldsim.models.gaussian import GaussianField, Source
 
+ROOT = Path(__file__).resolve().parents[1]
 GRID = Grid()
 BOUNDS = np.array([[0.0, 10.0], [0.0, 10.0]])
 
@@ -104,3 +110,37 @@ def test_a_source_the_data_cannot_pin_down_is_dropped_not_sent_off_the_map() -> 
                       start=np.array([[3.2, 3.1], [9.9, 0.1], [0.1, 9.9]]))  # fmt: skip
     assert len(fit.positions) == 1 and np.hypot(*(fit.positions[0] - [3.0, 3.0])) < 0.05
     assert np.all(fit.peaks(0.85) <= 4.0 * values.max())
+
+
+_REFINE_REPEATEDLY = """
+import sys, numpy as np
+from agent.estimate.mixture import _refine
+data = np.load(sys.argv[1])
+args = [data[k] for k in ("points", "values", "known", "known_w", "pos", "w")]
+rest = [float(data["variance"]), data["lo"], data["hi"]]
+ballast = []
+for i in range(100):
+    ballast.append(np.empty((7 * i) % 97 + 1))  # moves where the next arrays land
+    kw, p, nw = _refine(*[a.copy() for a in args], *rest)
+    print((kw.tobytes() + p.tobytes() + nw.tobytes()).hex())
+"""
+
+
+@pytest.mark.processes
+def test_a_fit_is_a_function_of_its_inputs_whatever_lies_beside_them_in_memory() -> None:
+    """The refinement of one fit from a varied-width run (tests/data/mixture-refine.npz),
+    100 times in each of four processes whose heaps differ (glibc's MALLOC_PERTURB_ fills
+    fresh memory differently): one answer, bit for bit.  scipy's MINPACK
+    Levenberg-Marquardt, used here before, gave two: it reads one element past its
+    Jacobian (docs/reproducibility.md)."""
+    answers = set()
+    for perturb in ("0", "1", "85", "170"):
+        out = subprocess.run(
+            [sys.executable, "-c", _REFINE_REPEATEDLY, str(ROOT / "tests/data/mixture-refine.npz")],
+            capture_output=True, text=True, check=True, cwd=ROOT,
+            env={**os.environ, "MALLOC_PERTURB_": perturb, "OPENBLAS_NUM_THREADS": "1"},
+        )  # fmt: skip
+        lines = out.stdout.split()
+        assert len(lines) == 100
+        answers.update(lines)
+    assert len(answers) == 1

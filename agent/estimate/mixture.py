@@ -83,9 +83,13 @@ def _refine(
     if len(points) < len(x0):  # too few points to fit this many numbers: keep the start
         kw, p, nw = unpack(x0)
         return kw, p.copy(), nw
-    # Levenberg-Marquardt, loose tolerances (1e-3 of 10 m is 1 cm), then clipped to the
-    # bounds: several times faster than a bounded solver, as accurate on the test maps
-    fit = least_squares(residuals, x0, jac=jacobian, method="lm", max_nfev=10, ftol=1e-3, xtol=1e-3)
+    # Trust-region least squares, unbounded, loose tolerances (1e-3 of 10 m is 1 cm), then
+    # clipped to the bounds.  Not method="lm": scipy 1.17's MINPACK reads one element past
+    # the end of its Jacobian copy (valgrind, docs/reproducibility.md), so its steps hung on
+    # whatever lay next on the heap and the same run differed between processes.
+    fit = least_squares(
+        residuals, x0, jac=jacobian, method="trf", max_nfev=10, ftol=1e-3, xtol=1e-3
+    )
     kw, p, nw = unpack(np.clip(fit.x, lower, upper))
     # A new source that left the map, or whose peak is far above anything in the data, has
     # run away to fit nothing; its value would hang on rounding (the fit is singular
