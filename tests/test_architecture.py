@@ -1,6 +1,7 @@
 """The structure stays as docs/architecture.md draws it, and its seams cost what it says.
 
-- behaviour: two runs recorded before the redesign (tests/golden/) are reproduced;
+- behaviour: the golden runs (tests/golden/, made by tests/golden.py) keep their finds, modes
+  and paths within the stated tolerance, and the comparison sees a changed setting;
 - layering: no import cycle between the project's files, counting every import
   (lazy ones in functions and TYPE_CHECKING blocks too); no source file over 400 lines;
 - change cost: a new policy is one file (tests/examples/sweep_policy.py, run here);
@@ -18,30 +19,43 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from golden import DIR, TOLERANCE_M, differences, run
 
 from dias.sim import simulate
 from fieldsim import paper_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("swarm", "fieldsim", "agent", "dias")
-GOLDEN = sorted((ROOT / "tests" / "golden").glob("*.json"))
+GOLDEN = sorted(DIR.glob("*.json"))
+
+
+def _golden_run(path: Path, **params: object) -> tuple[dict, dict]:
+    golden = json.loads(path.read_text())
+    set_name, trial = golden["scenario"].split("/trial")
+    return run(golden["policy"], set_name, int(trial), golden["seed"], **params), golden
 
 
 @pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
-def test_runs_recorded_before_the_redesign_are_reproduced(path: Path) -> None:
-    golden = json.loads(path.read_text())
-    set_name, trial = golden["scenario"].split("/trial")
-    r = simulate(
-        paper_trial(set_name, int(trial)),
-        policy=golden["policy"],
-        seed=golden["seed"],
-        max_iters=golden["iterations"] + 5,
-    )
-    assert r["iterations"] == golden["iterations"] and r["all_found"] == golden["all_found"]
-    assert [s["found_at"] for s in r["sources"]] == golden["found_at"]
-    assert r["modes"] == golden["modes"]
-    for ours, theirs in zip(r["trajectories"], golden["trajectories"], strict=True):
-        assert np.abs(np.array(ours) - np.array(theirs)).max() < 1e-6
+def test_golden_runs_keep_their_finds_modes_and_paths(path: Path) -> None:
+    """Iterations, finds and modes exactly, positions within TOLERANCE_M (tests/golden.py;
+    the files name the machine they were made on)."""
+    result, golden = _golden_run(path)
+    assert differences(result, golden) == [], golden["made_on"]
+
+
+def test_a_golden_comparison_fails_when_one_setting_changes() -> None:
+    """The check is not blind: DIAS's LCB beta from 3 to 3.05 changes modes and moves paths
+    by more than the tolerance, and each kind of departure is named."""
+    result, golden = _golden_run(DIR / "dias-paper3-trial0-seed0.json", beta=3.05)
+    found = differences(result, golden)
+    assert any("mode first differs" in d for d in found), found
+    assert any("position differs" in d for d in found), found
+    assert differences(result, golden, tolerance=np.inf) != []  # modes alone are enough
+    moved = json.loads(json.dumps(golden))
+    moved["trajectories"][1][5][0] += 2 * TOLERANCE_M
+    assert differences(_golden_run(DIR / "dias-paper3-trial0-seed0.json")[0], moved) == [
+        "robot 1's position differs by 0.002 m (first by more than 0.001 m at iteration 5)"
+    ]
 
 
 def _modules() -> dict[str, Path]:
