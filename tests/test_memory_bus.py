@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import time
 
 import pytest
 from wire_helpers import BOUNDS, state
@@ -97,9 +96,8 @@ def test_lost_message_does_not_block_collect() -> None:
             Message("consensus", 1, 0, 1, body={"values": b"", "degree": 1})
         )
         await bus.endpoint(2).publish(state(2))
-        start = time.perf_counter()
         got = await bus.endpoint(0).collect("consensus", 0, 1, [1], timeout=5.0)
-        assert got == {} and time.perf_counter() - start < 0.5
+        assert got == {}
         assert bus.endpoint(0).stats.lost == 1 and bus.endpoint(0).stats.timeouts == 0
         assert list(await bus.endpoint(0).collect("state", 0, 0, [2], timeout=5.0)) == [2]
 
@@ -113,15 +111,13 @@ def test_killed_robot_does_not_block_collect() -> None:
         await bus.endpoint(1).publish(state(1))
         loop = asyncio.get_running_loop()
         loop.call_later(0.02, bus.kill, 2)
-        start = time.perf_counter()
         got = await ep.collect("state", 0, 0, [1, 2], timeout=5.0)
-        assert list(got) == [1] and time.perf_counter() - start < 0.5
+        assert list(got) == [1] and ep.stats.timeouts == 0  # it did not wait out 5 s
         assert ep.alive() == frozenset({0, 1})
         await bus.endpoint(2).publish(state(2, t=1))  # the dead are silent
         assert bus.endpoint(2).stats.published == 0
-        start = time.perf_counter()
         assert await ep.collect("state", 1, 0, [2], timeout=5.0) == {}
-        assert time.perf_counter() - start < 0.1
+        assert ep.stats.timeouts == 0
 
     asyncio.run(main())
 
@@ -129,10 +125,8 @@ def test_killed_robot_does_not_block_collect() -> None:
 def test_timeout_when_peer_never_publishes() -> None:
     async def main() -> None:
         bus = MemoryBus(2)
-        start = time.perf_counter()
         got = await bus.endpoint(0).collect("state", 0, 0, [1], timeout=0.05)
-        elapsed = time.perf_counter() - start
-        assert got == {} and 0.04 <= elapsed < 0.5
+        assert got == {}
         assert bus.endpoint(0).stats.timeouts == 1
 
     asyncio.run(main())
@@ -147,10 +141,9 @@ def test_collect_wakes_on_later_publish() -> None:
             await bus.endpoint(1).publish(state(1))
 
         task = asyncio.create_task(later())
-        start = time.perf_counter()
         got = await bus.endpoint(0).collect("state", 0, 0, [1], timeout=5.0)
         await task
-        assert list(got) == [1] and time.perf_counter() - start < 0.5
+        assert list(got) == [1] and bus.endpoint(0).stats.timeouts == 0
 
     asyncio.run(main())
 

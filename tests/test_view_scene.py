@@ -7,7 +7,6 @@ import contextlib
 import itertools
 import random
 import socket
-import time
 import urllib.error
 import urllib.request
 from dataclasses import replace
@@ -189,21 +188,33 @@ def test_a_viewer_that_stops_reading_never_blocks_or_bloats_the_logger() -> None
         view.close()
 
 
-def test_a_replay_plays_a_long_pause_as_two_seconds() -> None:
-    """A recording whose log times jump (here by 10^6 s) does not stall dias-view."""
+def test_a_replay_plays_a_long_pause_as_two_seconds(monkeypatch) -> None:
+    """A recording whose log times jump (here by 10^6 s) does not stall dias-view: on a
+    clock of the test's own, the pauses played are 0.1 s, MAX_PAUSE_S and 0.1 s."""
+    import dias.view.replay as replay
     from dias.view.draw import Packet
-    from dias.view.replay import MAX_PAUSE_S, play
     from swarm.mcaplog import Schema
 
+    class Clock:
+        now = 0.0
+
+        def monotonic(self) -> float:
+            return self.now
+
+        def sleep(self, seconds: float) -> None:
+            self.now += seconds
+
+    clock = Clock()
+    monkeypatch.setattr(replay, "time", clock)
     sent: list[tuple[float, int]] = []
 
     class Sink:
         def sink(self, packet: Packet, ns: int) -> None:
-            sent.append((time.monotonic(), ns))
+            sent.append((clock.now, ns))
 
     p = Packet("/x", "json", Schema("x", "jsonschema", b"{}"), b"{}")
     times = [0, 100_000_000, 10**15, 10**15 + 100_000_000]  # 0.1 s, 10^6 s, 0.1 s
-    play(Sink(), [(p, t) for t in times], speed=1.0)  # type: ignore[arg-type]
+    replay.play(Sink(), [(p, t) for t in times], speed=1.0)  # type: ignore[arg-type]
     gaps = [b[0] - a[0] for a, b in itertools.pairwise(sent)]
     assert [ns for _, ns in sent] == times
-    assert 0.09 < gaps[0] < 0.5 and MAX_PAUSE_S - 0.01 < gaps[1] < MAX_PAUSE_S + 0.5
+    assert gaps == pytest.approx([0.1, replay.MAX_PAUSE_S, 0.1])
