@@ -3,7 +3,8 @@
 ``python tests/attacker.py --run R --connect EP [--certs DIR --identity robot-1]
 --duration S --report FILE`` joins run R (with the certificate of ``--identity`` from
 DIR, or, without --certs, with a certificate of its own CA that claims to be robot-0), and
-until S seconds have passed:
+until the file ``--until FILE`` appears (the test makes it once the run is over), or S
+seconds at most:
 
 * holds the liveliness tokens of robot 0, robot 2 and the field (token squatting) and
   declares queryables for the field's requests that answer "all found" (a rogue field);
@@ -190,7 +191,8 @@ def attack(args: argparse.Namespace) -> dict:
 
     deadline = time.monotonic() + args.duration
     scanned = False
-    while time.monotonic() < deadline:
+    seen["first_sent"] = time.time()
+    while time.monotonic() < deadline and not (args.until and args.until.exists()):
         t = latest[0]
         for dt in range(3):
             for key, data in _forgeries(run, me, t + dt):
@@ -209,6 +211,8 @@ def attack(args: argparse.Namespace) -> dict:
     for entity in held:
         entity.undeclare()
     session.close()
+    seen["last_sent"] = time.time()
+    seen["latest"] = latest[0]  # the last iteration it saw a robot in
     return seen
 
 
@@ -251,6 +255,7 @@ def main() -> int:
     p.add_argument("--identity", default="robot-1")
     p.add_argument("--replay", type=Path)
     p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--until", type=Path, help="stop once this file exists")
     p.add_argument("--report", type=Path, required=True)
     p.add_argument("--lie", action="store_true", help="only lie in its own name (see above)")
     args = p.parse_args()
