@@ -144,6 +144,7 @@ def _load_example(name: str):
     return module
 
 
+@pytest.mark.slow
 def test_a_new_policy_is_one_file_outside_the_package_tree() -> None:
     sweep = _load_example("sweep_policy")
     sc = paper_trial("paper3", 0)

@@ -51,6 +51,7 @@ def _no_runs(monkeypatch: pytest.MonkeyPatch) -> list:
     return calls
 
 
+@pytest.mark.study
 def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path) -> None:
     """``--quick`` end to end: 6 algorithms x 3 sets x 3 trials, the table and the figure."""
     from agent.policies import POLICIES
@@ -76,6 +77,7 @@ def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path)
     assert (out / "fig2.png").read_bytes()[:8] == PNG
 
 
+@pytest.mark.study
 def test_short_benchmark_writes_records_table_and_figure_then_resumes(
     tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -60,6 +60,7 @@ def test_certs_need_tls_endpoints_and_a_complete_folder(tmp_path: Path) -> None:
         make_config(["tls/127.0.0.1:7447"], certs=tmp_path, identity="robot-0", run="r")
 
 
+@pytest.mark.processes
 def test_an_agent_with_a_missing_certificates_folder_says_so_in_one_line(tmp_path) -> None:
     proc = subprocess.run(
         [str(BIN / "dias-agent"), "--id", "0", "--run", "r", "--certs", str(tmp_path / "no")],

@@ -38,6 +38,7 @@ def test_short_run_writes_result_and_figure(tmp_path: Path, capsys) -> None:
     assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_stop_self_is_a_flag_and_the_robots_stop_by_themselves(tmp_path: Path) -> None:
     """--stop self, as -p stop=self: result.json says who stopped the run, and when."""
     out = tmp_path / "run"
@@ -48,6 +49,7 @@ def test_stop_self_is_a_flag_and_the_robots_stop_by_themselves(tmp_path: Path) -
     assert result["iterations"] < result["stop"]["at"] < 300  # past the last find, by itself
 
 
+@pytest.mark.processes
 def test_help_in_a_real_process() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "dias.cli", "--help"], capture_output=True, text=True, timeout=60
@@ -151,6 +153,7 @@ def test_bad_input_is_one_line_and_exit_2(case: str, tmp_path: Path, capsys) -> 
     assert captured.out == ""
 
 
+@pytest.mark.processes
 def test_missing_file_in_a_real_process(tmp_path: Path) -> None:
     missing = tmp_path / "missing.json"
     proc = subprocess.run(

@@ -69,6 +69,7 @@ def test_with_every_gossip_message_lost_nothing_is_averaged() -> None:
     assert c["I_k"]["remaining"] == pytest.approx(1.0, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_on_the_ten_robot_swarms_the_graph_is_incomplete_and_rounds_help() -> None:
     assert n_trials("swarm10") == 30 and n_trials("swarm6") == 30
     sc = paper_trial("swarm10", 1)

@@ -185,6 +185,7 @@ def test_registration_rules_and_plug_ins(monkeypatch) -> None:
         Scenario.from_dict(_cone_dict(model="broken"))
 
 
+@pytest.mark.processes
 def test_dias_sim_reports_bad_cone_files_in_one_line(tmp_path) -> None:
     """Through the installed command, with the cone model installed as a ``dias.fields`` plug-in."""
     dist = tmp_path / "site" / "cone_plugin-0.1.dist-info"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
@@ -73,6 +74,7 @@ def test_batch_is_a_pure_function_of_the_seeded_draws() -> None:
     assert min(np.hypot(*(batch - x_star).T)) < 0.5  # one point climbs to x*
 
 
+@pytest.mark.slow
 def test_dias_with_gmes_is_dias_with_another_seeker() -> None:
     policy = make_policy("dias_gmes")  # what the commands and the benchmark build
     assert type(policy) is DiasPolicy and isinstance(policy.seeker, GmesSeeker)
@@ -82,6 +84,7 @@ def test_dias_with_gmes_is_dias_with_another_seeker() -> None:
     assert modes == {"warmup", "sensing", "seeking"}
 
 
+@pytest.mark.slow
 def test_conditioning_on_the_nearest_samples_barely_moves_the_batch() -> None:
     """The batch search keeps the 300 samples nearest x* and the starts; against all 900
     the points differ by less than a millimetre."""

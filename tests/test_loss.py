@@ -82,6 +82,7 @@ def test_the_rules_round_trip_and_refuse_nonsense() -> None:
             LossModel(**bad)
 
 
+@pytest.mark.processes
 def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
     """Independent, bursty and outage loss of every lossy kind together (gossip, state,
     samples, sources), over Zenoh processes: the same run as dias-sim's, bit for bit.  No
@@ -136,6 +137,7 @@ def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
     }
 
 
+@pytest.mark.slow
 def test_a_robot_that_missed_the_last_declaration_stops_one_iteration_later() -> None:
     """Sources messages lost at 50%: some robot misses the declaration that completed the
     search.  The supervisor answers for the whole swarm, and a robot asks again when a peer

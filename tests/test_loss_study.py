@@ -70,6 +70,7 @@ def test_the_table_is_made_from_the_records() -> None:
     assert "| paper3 | independent 0.5 | 5 | 2 | 1 (50%) | 125.0 | 2.50 | 0.500 |" in text
 
 
+@pytest.mark.study
 def test_a_short_study_end_to_end_and_resumed(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["loss", "--sets", "paper3", "--trials", "1", "--losses", "0,1", "--rounds", "1",
             "--models", "none", "--max-iters", "15", "--wrmse-at", "10", "--jobs", "1",

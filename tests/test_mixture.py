@@ -87,6 +87,7 @@ def test_a_cell_with_no_point_to_fit_has_no_new_source_and_keeps_its_start() -> 
     assert fit.known_weights.tolist() == [0.0]
 
 
+@pytest.mark.slow
 def test_dias_plus_finds_a_ridge_that_dias_seeks_in_vain() -> None:
     """hard4 trial 22: three sources in a row make one ridge.  DIAS seeks its top, which is
     more than the found radius from each source, stalls, and seeks the next bump of the

@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 from test_runtime import ENV, ROOT
 
+pytestmark = [pytest.mark.netns]
+
 NETNS = ROOT / "deploy" / "netns.sh"
 
 

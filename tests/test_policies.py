@@ -121,6 +121,7 @@ def test_greedy_split_covers_every_source_once() -> None:
     assert sorted(k for tour in split for k in tour) == list(range(12))
 
 
+@pytest.mark.slow
 def test_greedybo_finds_every_source_on_paper3_trial0() -> None:
     r = simulate(paper_trial("paper3", 0), policy="greedybo", max_iters=400)
     assert r["all_found"] is True, f"GreedyBO stopped at {r['iterations']} iterations"

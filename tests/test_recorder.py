@@ -23,6 +23,8 @@ from swarm.mcaplog import read_mcap
 from swarm.messages import Message
 from swarm.ports import free_port
 
+pytestmark = [pytest.mark.processes]
+
 RUN = "t1"
 READY = "recording "
 

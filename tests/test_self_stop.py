@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
@@ -38,6 +39,7 @@ def test_the_verdict_needs_the_whole_region_seen_and_no_credible_bump() -> None:
                     everywhere, known=[(5.0, 5.0)])  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_swarm_stops_by_itself_together_having_found_everything() -> None:
     sc = paper_trial("paper3", 0)
     r = simulate(sc, policy="dias_plus", settings=Settings(stop="self"), max_iters=400)

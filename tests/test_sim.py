@@ -86,6 +86,7 @@ def test_scheduling_and_arrival_order_do_not_matter(monkeypatch, shuffle_seed: i
     assert _comparable(shuffled) == _comparable(reference)
 
 
+@pytest.mark.slow
 def test_a_robot_killed_in_process_changes_nothing_before_its_death_and_is_listed() -> None:
     """--kill 1@10: iterations 0-9 are the unbroken run's, bit for bit (a death cannot
     change the past); then robot 1 publishes nothing more, the others find every source
@@ -103,6 +104,7 @@ def test_a_robot_killed_in_process_changes_nothing_before_its_death_and_is_liste
     assert simulate(trial, kills={1: 10})["trajectories"] == killed["trajectories"]
 
 
+@pytest.mark.slow
 def test_a_robot_restarted_in_process_rejoins_five_iterations_after_the_swarm() -> None:
     """--kill 1@10 --restart 1@20: the new robot 1 asks the field (latest iteration 20,
     the first state message of 20 having started it), joins at 20 + JOIN_LEAD, nobody

@@ -58,6 +58,7 @@ def test_the_table_counts_misses_caps_and_overruns_from_the_records() -> None:
     assert math.isnan(everyone.stop_at) and math.isnan(everyone.overrun)
 
 
+@pytest.mark.study
 def test_a_short_study_writes_its_table_and_figure_then_resumes(capsys) -> None:
     argv = ["stop", "--sets", "paper3", "--trials", "1", "--betas", "2", "--max-iters", "300"]
     assert main([*argv, "--quiet", "--jobs", "1"]) == 0

@@ -20,6 +20,8 @@ from dias.sim import simulate
 from fieldsim import paper_trial
 from swarm import transports
 
+pytestmark = [pytest.mark.processes]
+
 BIN = Path(sys.executable).parent
 EXAMPLES = Path(__file__).resolve().parent / "examples"
 ENV = {

@@ -19,6 +19,8 @@ from foxglove_reader import decode_viewer_channels
 
 from swarm.ports import free_port
 
+pytestmark = [pytest.mark.processes]
+
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
 ARTEFACTS = Path(os.environ.get("DIAS_TEST_ARTEFACTS", ROOT / "test-artefacts"))
@@ -87,6 +89,7 @@ def _longest_successive(iterations) -> list[int]:
 
 
 @pytest.mark.skipif(chromium() is None, reason="no Chromium (apt-get install chromium)")
+@pytest.mark.browser
 def test_the_page_in_headless_chromium_shows_the_robots(live) -> None:
     with browser() as page:
         page.goto(f"http://127.0.0.1:{live['port']}/")

@@ -146,6 +146,7 @@ def _rss_mb() -> float:
     return kb / 1024
 
 
+@pytest.mark.slow
 def test_a_viewer_that_stops_reading_never_blocks_or_bloats_the_logger() -> None:
     """A client subscribes to a channel and then reads nothing: 3000 messages of 10 kB
     (30 MB) are logged without the logger waiting, and what waits for the client is its
