@@ -28,13 +28,14 @@ from types import MappingProxyType
 
 import numpy as np
 
+from agent import policy as contract
 from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
 from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
 from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
-from agent.policy import SHARING, Decision, Model, Policy
+from agent.policy import Decision, Model, Policy
 from agent.samples import SampleSet
 from agent.settings import Settings
 from swarm.consensus import average_consensus
@@ -75,10 +76,7 @@ class Brain:
         settings: Settings | None = None,
         seed: int = 0,
     ) -> None:
-        if policy.share_samples not in SHARING:
-            raise ValueError(
-                f"policy {policy.name!r}: share_samples must be one of {', '.join(SHARING)}"
-            )
+        contract.check_policy(policy)
         self.id = robot_id
         self.settings = settings or Settings()
         self.transport = transport
@@ -137,10 +135,10 @@ class Brain:
         await self.hand_off_samples(t)
         with self.clock:
             self.estimate()
-            local = self.policy.local_coefficients(self.view, t)
+            local = contract.local_coefficients(self.policy, self.view, t)
         averaged = await self.neighbour_consensus(t, local)
         with self.clock:
-            decision = self.policy.decide(self.view, t, averaged)
+            decision = contract.decide(self.policy, self.view, t, averaged)
             self.move(decision)
             self.policy.after_move(self.view, t, decision)
         await self.identify_sources(t, decision)
@@ -305,7 +303,7 @@ class Brain:
 
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
-        if self.settings.found_rule == "paper" or decision.mode == "seeking":
+        if self.settings.found_rule == "paper" or decision.mode == contract.DECLARING_MODE:
             body = await self._ask_field("detect", t, {"position": tuple(self.position)})
             if body["id"] is not None:
                 self.known.setdefault(int(body["id"]), tuple(body["position"]))

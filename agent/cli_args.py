@@ -12,7 +12,8 @@ import argparse
 import textwrap
 
 from agent.params import split_assignment, tunables
-from agent.policies import BUILTIN, POLICIES, make_policy
+from agent.policies import BUILTIN, POLICIES, make_policy, resolve
+from agent.policy import PolicyError
 from agent.presets import PRESETS, preset_assignments
 from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, STOPS, Settings
 from fieldsim.cli_args import UsageError
@@ -37,15 +38,25 @@ def setting_names() -> str:
     return "\n".join(lines)
 
 
+def policy_name(text: str) -> str:
+    """--policy: a registered name or MODULE:FACTORY that resolves, checked when parsed."""
+    try:
+        resolve(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
+
+
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
     """--policy, --max-iters, -p/--param, --preset, --found-rule and --stop."""
     run = p.add_argument_group("algorithm")
     run.add_argument(
         "--policy",
         default="dias",
-        choices=sorted(POLICIES),
+        type=policy_name,
         metavar="NAME",
-        help=f"the robots' algorithm: {', '.join(sorted(POLICIES))} (default dias)",
+        help=f"the robots' algorithm: {', '.join(sorted(POLICIES))} (default dias), or "
+        "MODULE:FACTORY, a factory in an importable module (docs/plugins.md)",
     )
     run.add_argument(
         "--max-iters",
@@ -114,6 +125,8 @@ def make_settings(
     try:
         settings = Settings().with_overrides(robot)
         make_policy(args.policy, scenario, policy)
+    except PolicyError as e:
+        raise UsageError(str(e)) from None
     except (ValueError, TypeError) as e:
         raise UsageError(f"--param: {e}") from None
     return settings, policy

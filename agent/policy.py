@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -26,10 +26,18 @@ from agent.control.mpc import MpcSettings
 from agent.estimate.gp import GPSettings
 from agent.estimate.grid import Grid
 from agent.settings import Settings
+from swarm.messages import MODES
 
 SHARING = ("cell", "all")
 """``cell``: own samples go to the peer whose Voronoi cell holds them (DIAS);
 ``all``: every sample goes to every peer (the centralised baselines)."""
+
+Mode = Literal["warmup", "sensing", "seeking"]
+"""What a robot is doing: the warm-up, exploring (active sensing) or seeking a target.
+The names are the wire's (:data:`swarm.messages.MODES`)."""
+DECLARING_MODE: Mode = "seeking"
+"""Under the default found rule (``authors``) a robot asks the field whether it is at a
+source only in this mode: a policy that never seeks declares nothing."""
 
 
 class Model(Protocol):
@@ -125,9 +133,86 @@ class Decision:
     holds its position.
     """
 
-    mode: str
+    mode: Mode
     target: np.ndarray | None = None
     u: np.ndarray | None = None
+
+
+class PolicyError(ValueError):
+    """A policy broke the contract (a bad declaration or Decision); one line that names the
+    policy and the value."""
+
+
+def _point(value: Any) -> bool:
+    """Whether ``value`` is two finite numbers."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return v.shape == (2,) and bool(np.all(np.isfinite(v)))
+
+
+def check_policy(policy: Any) -> None:
+    """What a policy declares, checked where it is built (before the first iteration)."""
+    name = getattr(policy, "name", None)
+    who = f"policy {name!r}" if isinstance(name, str) else f"policy {type(policy).__name__}"
+    if not isinstance(name, str) or not name:
+        raise PolicyError(f"{who}: 'name' must be a non-empty string, got {name!r}")
+    for method in ("attach", "local_coefficients", "decide", "after_move"):
+        if not callable(getattr(policy, method, None)):
+            raise PolicyError(f"{who}: has no method {method}() (agent.policy.Policy)")
+    sharing = getattr(policy, "share_samples", None)
+    if sharing not in SHARING:
+        raise PolicyError(
+            f"{who}: share_samples must be one of {', '.join(SHARING)}, got {sharing!r}"
+        )
+    if not callable(getattr(policy, "model", None)):
+        raise PolicyError(f"{who}: 'model' must be a factory of a model (e.g. GaussianProcess)")
+    if not isinstance(getattr(policy, "mpc", None), MpcSettings):
+        raise PolicyError(f"{who}: 'mpc' must be an agent.control.mpc.MpcSettings")
+
+
+def decide(policy: Policy, view: RobotView, t: int, averaged: np.ndarray | None) -> Decision:
+    """``policy.decide``, its Decision checked as it leaves the policy (PolicyError)."""
+    decision = policy.decide(view, t, averaged)
+    who = f"policy {policy.name!r} at iteration {t}"
+    if not isinstance(decision, Decision):
+        raise PolicyError(
+            f"{who}: decide() returned {_short(decision)}, not an agent.policy.Decision"
+        )
+    if decision.mode not in MODES:
+        raise PolicyError(
+            f"{who}: Decision mode {_short(decision.mode)} is not one of {', '.join(MODES)}"
+        )
+    for field in ("target", "u"):
+        value = getattr(decision, field)
+        if value is not None and not _point(value):
+            raise PolicyError(f"{who}: Decision {field} {_short(value)} is not two finite numbers")
+    return decision
+
+
+def local_coefficients(policy: Policy, view: RobotView, t: int) -> np.ndarray | None:
+    """``policy.local_coefficients``, checked: None, or a non-empty 1-d array of finite
+    numbers (what gossip averages), else PolicyError."""
+    local = policy.local_coefficients(view, t)
+    if local is None:
+        return None
+    try:
+        v = np.asarray(local, dtype=float)
+    except (TypeError, ValueError):
+        v = np.empty(0)
+    if v.ndim != 1 or not len(v) or not np.all(np.isfinite(v)):
+        raise PolicyError(
+            f"policy {policy.name!r} at iteration {t}: local_coefficients() must return None "
+            f"or a 1-d array of finite numbers, got {_short(local)}"
+        )
+    return v
+
+
+def _short(value: Any) -> str:
+    """``repr(value)`` cut to one short line, for an error message."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 class Policy(Protocol):

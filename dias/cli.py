@@ -24,6 +24,7 @@ from agent.cli_args import (
     make_loss,
     make_settings,
 )
+from agent.policy import DECLARING_MODE, PolicyError
 from agent.settings import Settings
 from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
@@ -32,7 +33,7 @@ from dias.view.stream import Sink, Stream, recording_sink
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from swarm import keys
-from swarm.cliutil import RunFailed, make_out_dir, number, run_tool
+from swarm.cliutil import RunFailed, make_out_dir, number, run_tool, runs_dir
 from swarm.loss import LossModel
 from swarm.mcaplog import LogClock, McapLog
 from swarm.messages import Message
@@ -98,7 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         metavar="DIR",
         help="directory for result.json and run.png "
-        "(default runs/<scenario>-s<seed>, e.g. runs/paper3-trial00-s0)",
+        "(default runs/<scenario>-s<seed>, e.g. runs/paper3-trial00-s0; inside a Python "
+        "project, ~/.local/share/dias/runs/... instead)",
     )
     out.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     out.add_argument("--no-figure", action="store_true", help="do not draw run.png")
@@ -170,9 +172,7 @@ def check_failures(
 
 def out_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
     """The output directory, created now so that a bad --out fails before the run."""
-    return make_out_dir(
-        args.out or Path("runs") / f"{scenario.name.replace('/', '-')}-s{args.seed}"
-    )
+    return make_out_dir(args.out or runs_dir() / f"{scenario.name.replace('/', '-')}-s{args.seed}")
 
 
 def open_recording(path: Path) -> McapLog:
@@ -296,6 +296,12 @@ def summary(result: dict, scenario: Scenario, written: list[Path]) -> str:
         line += f"; lost {lost}"
     for x in result["robots_rejoined"]:
         line += f"; robot {x['robot']} lost at iteration {x['lost_at']}, rejoined at {x['at']}"
+    never_sought = not any(DECLARING_MODE in modes for modes in result["modes"])
+    if not result["all_found"] and result["found_rule"] == "authors" and never_sought:
+        line += (
+            f"; no robot was ever in mode '{DECLARING_MODE}', and under the found rule "
+            "'authors' only such a robot declares sources (docs/plugins.md)"
+        )
     return line
 
 
@@ -320,7 +326,8 @@ def sim_main(argv: list[str] | None = None) -> int:
             if view is not None:
                 view.close()
 
-    return run_tool(PROG, build_parser(), argv, body, bad_input=(ScenarioError, ViewError))
+    bad_input = (ScenarioError, ViewError, PolicyError)
+    return run_tool(PROG, build_parser(), argv, body, bad_input=bad_input)
 
 
 if __name__ == "__main__":
