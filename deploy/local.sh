@@ -39,7 +39,8 @@ security:                default: mutual TLS with a fresh CA in DIR/certs (dias-
 live view:               --view [HOST:]PORT  the recorder serves the run live: Foxglove connects
                                         to ws://HOST:PORT, a browser opens http://HOST:PORT/
                                         (HOST 127.0.0.1 unless given; docs/viewing.md)
-output:                  --out DIR   (default runs/local-<run>)
+output:                  --out DIR   (default runs/local-<run>; inside a Python project
+                                      ~/.local/share/dias/runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
                          --start-timeout SECONDS (default 30)  --quiet
 environment:             DIAS_BIN: folder of the dias-* commands (default: where dias-agent is on PATH)
@@ -93,7 +94,7 @@ N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 # Every robot option is checked before anything starts: bad input is one line and exit 2.
 "$BIN/dias-agent" --id 0 --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
   --start-timeout "$TIMEOUT" --check --quiet || exit 2
-OUT="${OUT:-runs/$RUN}"
+[ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
 rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/field-memory.json"
 

@@ -27,7 +27,8 @@ network:    --udp-loss PCT   drop PCT% (0-100, steps of 0.1) of the UDP packets 
                              before going on without it (default 0.25 s; -p gossip_timeout)
 scenario:   --set NAME --trial K | --scenario FILE | --random-sources M  --robots N  --seed S
 algorithm:  --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE
-output:     --out DIR (default runs/netns-<run>)  --run NAME (default netns-<pid>)
+output:     --out DIR (default runs/netns-<run>; inside a Python project under
+            ~/.local/share/dias/runs/)  --run NAME (default netns-<pid>)
             --start-timeout SECONDS (default 30)  --quiet
 
 The namespaces are private to this machine, so the links are plain TCP and UDP (Zenoh's
@@ -81,7 +82,7 @@ ALGO+=(-p "gossip_timeout=$GOSSIP")
 command -v ip >/dev/null || cannot "ip (iproute2) is not installed"
 command -v nft >/dev/null || cannot "nft is not installed (apt-get install nftables)"
 
-OUT="${OUT:-runs/$RUN}"
+[ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
 [ -w "$OUT" ] || die "cannot write to $OUT"
 rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/drops.txt" "$OUT/field-memory.json"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -85,6 +86,21 @@ def run_tool(
         print(out)
         return 0
     return out
+
+
+PROJECT_FILES = ("pyproject.toml", "setup.py", "setup.cfg", "__init__.py")
+
+
+def runs_dir() -> Path:
+    """Where outputs go without ``--out``: ``./runs``, unless the current directory is a
+    Python project or package (one of PROJECT_FILES in it), whose next ``pip install``
+    would take a ``runs/`` folder for a package: then the user's data folder,
+    ``$XDG_DATA_HOME/dias/runs`` (default ``~/.local/share/dias/runs``)."""
+    here = Path.cwd()
+    if not any((here / name).exists() for name in PROJECT_FILES):
+        return Path("runs")
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "dias" / "runs"
 
 
 def make_out_dir(path: Path, option: str = "--out") -> Path:

@@ -186,3 +186,22 @@ def test_runtime_failures(monkeypatch, capsys, tmp_path: Path, error, status, me
     assert len(captured.err.strip().splitlines()) == 1
     assert message in captured.err
     assert "Traceback" not in captured.err
+
+
+def test_outputs_go_to_runs_only_outside_a_python_project(tmp_path: Path, monkeypatch) -> None:
+    """Without --out: ./runs in a plain folder; in a project (a pyproject.toml there) the
+    user's data folder, so that the project's next pip install does not take runs/ for a
+    package."""
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    argv = ["--max-iters", "2", "--quiet", "--no-figure"]
+    plain, project = tmp_path / "plain", tmp_path / "plug-in"
+    for folder in (plain, project):
+        folder.mkdir()
+    (project / "pyproject.toml").write_text("[project]\nname = 'my-plug-in'\n")
+    monkeypatch.chdir(plain)
+    assert sim_main(argv) == 0
+    assert (plain / "runs" / "paper3-trial00-s0" / "result.json").exists()
+    monkeypatch.chdir(project)
+    assert sim_main(argv) == 0
+    assert not (project / "runs").exists()
+    assert (tmp_path / "data" / "dias" / "runs" / "paper3-trial00-s0" / "result.json").exists()

@@ -29,7 +29,7 @@ from dias.bench.tasks import (
 )
 from fieldsim import ScenarioError
 from fieldsim.paper import SET_HELP
-from swarm.cliutil import OneLineParser, make_out_dir, run_tool
+from swarm.cliutil import OneLineParser, make_out_dir, run_tool, runs_dir
 
 EPILOG = """\
 examples:
@@ -134,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_loss_arguments(p)
     add_run_options(
         p.add_argument_group("how"),
-        "runs/bench",
+        "bench",
         "trials.jsonl, table.md, iterations.csv and fig2.png",
         "fig2.png",
     )
@@ -142,7 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_run_options(group, out: str, outputs: str, figure: str) -> None:
-    """--runtime, --jobs, --out, --quiet and --no-figure: how a benchmark or a study runs."""
+    """--runtime, --jobs, --out (default ``out`` under :func:`~swarm.cliutil.runs_dir`),
+    --quiet and --no-figure: how a benchmark or a study runs."""
     group.add_argument(
         "--runtime",
         choices=("sim", "zenoh"),
@@ -160,9 +161,10 @@ def add_run_options(group, out: str, outputs: str, figure: str) -> None:
     group.add_argument(
         "--out",
         type=Path,
-        default=Path(out),
+        default=runs_dir() / out,
         metavar="DIR",
-        help=f"where {outputs} go (default {out})",
+        help=f"where {outputs} go (default runs/{out}; inside a Python project, "
+        f"~/.local/share/dias/runs/{out})",
     )
     group.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     group.add_argument("--no-figure", action="store_true", help=f"do not draw {figure}")

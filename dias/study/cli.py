@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="iteration cap per trial (default 400)",
     )
     _trial_options(s, "another setting for every trial, e.g. -p stop_cover=1.5")
-    add_run_options(s, "runs/stop", "trials.jsonl, stop.md and stop.png", "stop.png")
+    add_run_options(s, "stop", "trials.jsonl, stop.md and stop.png", "stop.png")
     _loss_parser(sub)
     return p
 
@@ -157,7 +157,7 @@ def _loss_parser(sub) -> None:
     )
     s.add_argument("--loss-seed", type=int, default=0, metavar="S", help="loss seed (default 0)")
     _trial_options(s, "another setting for every trial, e.g. -p gossip_timeout=0.5")
-    add_run_options(s, "runs/loss", "trials.jsonl, loss.md, loss.png", "loss.png")
+    add_run_options(s, "loss", "trials.jsonl, loss.md, loss.png", "loss.png")
 
 
 def _study(args, groups: dict, name: str, summarise, table, draw, line) -> int:
