@@ -8,6 +8,7 @@ gradient, and its own multi-start optimiser), or a closed form.
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -148,3 +149,29 @@ def test_warm_start_converges_to_fresh_fit() -> None:
     scale = np.abs(_two_gaussians(grid)).max()
     assert np.abs(m_warm - m_fresh).max() < 1e-3 * scale
     assert warm.log_marginal_likelihood == pytest.approx(fresh.log_marginal_likelihood, rel=1e-4)
+
+
+def test_starts_that_reach_the_same_optimum_do_not_choose_by_their_last_bits(monkeypatch):
+    """A robot's 10th fit (a multi-start) on hard4 trial 1 (tests/data/gp-multistart.npz),
+    its first value nudged by 0..11 units in the last place: the four starts reach one
+    optimum, NLMLs equal to 1e-10, and the fit keeps the earliest, so the hyperparameters
+    agree to 1e-9.  Choosing by a strict minimum made them differ by 2.8e-6, and a robot's
+    target by 1e-7 m (docs/reproducibility.md)."""
+    import agent.estimate.gp as gp_module
+
+    data = np.load(Path(__file__).with_name("data") / "gp-multistart.npz")
+
+    def spread() -> float:
+        found = []
+        for k in range(12):
+            y = data["y"].copy()
+            y[0] += k * np.spacing(y[0])
+            gp = GaussianProcess()
+            gp.kernel = gp.kernel.clone_with_theta(data["theta"])
+            gp._fits = gp.settings.restart_every  # a fit with every start
+            found.append(gp.fit(data["X"], y).kernel.theta)
+        return float(np.ptp(np.array(found), axis=0).max())
+
+    assert spread() < 1e-9
+    monkeypatch.setattr(gp_module, "SAME_THETA", -1.0)  # the strict minimum, as before
+    assert spread() > 1e-7  # the premise: the starts' last bits did decide

@@ -16,7 +16,8 @@ How it stays correct while being fast:
   fit) the optimiser also starts from a fixed set of length scales spanning
   the bounds and keeps the best, so a warm start cannot trap the model in a
   local optimum for long.  The starts are deterministic, so a fit is a pure
-  function of the data.
+  function of the data; starts that reach the same optimum (``SAME_OPTIMUM``)
+  keep the earliest, so the choice does not hang on the last bits.
 * **One factorisation per fit.**  After the fit the Cholesky factor is turned
   into an explicit inverse once, so predicting the mean and the variance on
   the 2500 grid points is two matrix products instead of a triangular solve
@@ -41,6 +42,13 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteK
 from agent.params import non_negative, positive, whole
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+SAME_OPTIMUM = 1e-8
+SAME_THETA = 1e-3
+"""Two starts found the same optimum when their log-hyperparameters agree to SAME_THETA and
+their NLML to SAME_OPTIMUM (relative; L-BFGS-B's own tolerance is factr 1e7 x eps =
+2.2e-9): the earlier is kept.  A strict minimum chose among them by their last bits, and so
+turned a last-bit difference in the data into a 1e-6 change of the hyperparameters
+(bench/knife_edges.py).  Different optima are still chosen between by their NLML."""
 
 
 @dataclass(frozen=True)
@@ -168,7 +176,10 @@ class GaussianProcess:
             best_theta, best = starts[0], np.inf
             for theta0 in starts:
                 theta, value = self._optimise(np.clip(theta0, *self.kernel.bounds.T))
-                if value < best:
+                same = np.max(np.abs(theta - best_theta)) < SAME_THETA and value > best - (
+                    SAME_OPTIMUM * max(1.0, abs(best))
+                )
+                if value < best and not same:
                     best_theta, best = theta, value
             self.kernel = self.kernel.clone_with_theta(best_theta)
             self.log_marginal_likelihood = -best
