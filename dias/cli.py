@@ -26,6 +26,7 @@ from agent.cli_args import (
 )
 from agent.policy import DECLARING_MODE, PolicyError
 from agent.settings import Settings
+from dias.outcome import outcome
 from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
 from dias.view.live import LiveView, ViewError, add_view_argument
@@ -36,7 +37,7 @@ from swarm import keys
 from swarm.cliutil import RunFailed, make_out_dir, number, run_tool, runs_dir
 from swarm.loss import LossModel
 from swarm.mcaplog import LogClock, McapLog
-from swarm.messages import Message
+from swarm.messages import SOURCES, Message
 
 PROG = "dias-sim"
 
@@ -200,6 +201,7 @@ def run(
     outputs and return the summary line."""
     from tqdm import tqdm
 
+    # no ETA: a run ends when every source is found, mostly long before its cap
     bar = tqdm(
         total=args.max_iters,
         desc=scenario.name,
@@ -208,17 +210,26 @@ def run(
         mininterval=0.5,
         disable=args.quiet,
         leave=True,
+        bar_format="{desc}: iteration {n_fmt} (cap {total_fmt}){postfix} [{elapsed}, {rate_fmt}]",
     )
-
     pace = Pace(args.view_rate if view is not None else 0.0)
+    found: set[int] = set()
+    total = len(scenario.sources)
 
     def on_iteration(t: int) -> None:
+        bar.set_postfix_str(f"{len(found)} of {total} sources found", refresh=False)
         bar.update(t + 1 - bar.n)
         pace()
 
-    observer, stream = observers(
+    recorder, stream = observers(
         run_name(scenario, args.seed), recording, None if view is None else [view.sink]
     )
+
+    def observer(msg: Message) -> None:
+        if msg.kind == SOURCES:  # what the robots declared so far
+            found.update(i for i in msg.body["ids"] if 0 <= i < total)
+        if recorder is not None:
+            recorder(msg)
 
     try:
         result, log = simulate_with_log(
@@ -234,9 +245,7 @@ def run(
             restarts=failures[1],
             recorder=observer,
         )
-        # the run ends early when every source is found: show the bar complete there
-        bar.total = max(bar.n, 1)
-        bar.refresh()
+        bar.set_postfix_str(f"{len(found)} of {total} sources found")
     finally:
         bar.close()
         if stream is not None:  # also on Ctrl-C: the frames still waiting are recorded
@@ -277,15 +286,10 @@ def summary(result: dict, scenario: Scenario, written: list[Path]) -> str:
         f"{result['policy']} on {scenario.name} "
         f"({n} robot{'s' if n != 1 else ''}, seed {result['seed']})"
     )
-    total = len(result["sources"])
-    if result["all_found"]:
-        outcome = f"all {total} sources found in {result['iterations']} iterations"
-    else:
-        found = sum(s["found_at"] is not None for s in result["sources"])
-        outcome = f"found {found} of {total} sources within {result['iterations_run']} iterations"
     wrmse = result["wrmse"][-1] if result["wrmse"] else float("nan")
     line = (
-        f"{head}: {outcome} (found rule: {result['found_rule']}); final WRMSE {wrmse:.4f}; "
+        f"{head}: {outcome(result)} (found rule: {result['found_rule']}); "
+        f"final WRMSE {wrmse:.4f}; "
         f"median decision {result['decision_ms_median']:.1f} ms/robot-iteration; "
         f"wrote {', '.join(map(str, written))}"
     )

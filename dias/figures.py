@@ -14,6 +14,7 @@ from matplotlib.lines import Line2D
 
 from agent.estimate.grid import Grid
 from agent.estimate.voronoi import cell_labels
+from dias.outcome import outcome
 from fieldsim.scenario import Scenario
 
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -90,15 +91,8 @@ def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, p
     fig.legend(
         handles=keys, loc="outside lower center", ncol=min(len(keys), 8), fontsize=8, frameon=False
     )
-    n_found = sum(s["found_at"] is not None for s in result["sources"])
-    n_all = len(result["sources"])
-    status = (
-        f"all {n_all} sources found in {result['iterations']} iterations"
-        if result["all_found"]
-        else f"{n_found} of {n_all} sources found in {result.get('iterations_run', '?')} iterations"
-    )
     fig.suptitle(
-        f"{result.get('policy', 'dias')} on {scenario.name}: {status} "
+        f"{result.get('policy', 'dias')} on {scenario.name}: {outcome(result)}\n"
         f"(found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})"
     )
     fig.savefig(path, dpi=110)

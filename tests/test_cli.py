@@ -39,14 +39,40 @@ def test_short_run_writes_result_and_figure(tmp_path: Path, capsys) -> None:
 
 
 @pytest.mark.slow
-def test_stop_self_is_a_flag_and_the_robots_stop_by_themselves(tmp_path: Path) -> None:
-    """--stop self, as -p stop=self: result.json says who stopped the run, and when."""
+def test_stop_self_is_a_flag_and_the_robots_stop_by_themselves(tmp_path: Path, capsys) -> None:
+    """--stop self, as -p stop=self: result.json says who stopped the run, and when, and so
+    does the summary line."""
     out = tmp_path / "run"
     args = ["--max-iters", "300", "--quiet", "--no-figure", "--policy", "dias_plus"]
     assert sim_main([*args, "--stop", "self", "--out", str(out)]) == 0
     result = json.loads((out / "result.json").read_text())
     assert result["settings"]["stop"] == "self" and result["stop"]["rule"] == "self"
     assert result["iterations"] < result["stop"]["at"] < 300  # past the last find, by itself
+    at, last = result["stop"]["at"], result["iterations"]
+    said = f"all 3 sources found in {last} iterations; stopped by itself at {at} (last find "
+    assert f"{said}{last}, overrun {at - last})" in capsys.readouterr().out
+
+
+def test_the_outcome_names_a_swarm_that_never_stopped_itself() -> None:
+    from dias.outcome import outcome
+
+    sources = [{"found_at": 12}, {"found_at": None}]
+    ran = {"sources": sources, "all_found": False, "iterations_run": 300, "max_iters": 300}
+    stop = {"rule": "self", "at": 300, "missed": 1, "overrun": 288}
+    assert outcome({**ran, "stop": stop}) == (
+        "found 1 of 2 sources within 300 iterations; did not stop by itself within 300 "
+        "(last find 12)"
+    )
+    assert outcome({**ran, "stop": {**stop, "rule": "supervisor"}}) == (
+        "found 1 of 2 sources within 300 iterations"
+    )
+
+
+def test_the_progress_line_counts_sources_and_gives_no_time_to_go(tmp_path, capsys) -> None:
+    assert sim_main(["--max-iters", "60", "--out", str(tmp_path / "o"), "--no-figure"]) == 0
+    last = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    assert last.startswith("paper3/trial00: iteration 37 (cap 60), 3 of 3 sources found ["), last
+    assert "<" not in last and "%" not in last  # no remaining time, no share of the cap
 
 
 @pytest.mark.processes
