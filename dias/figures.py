@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -24,7 +25,29 @@ def _voronoi_edges(ax, grid: Grid, positions: dict[int, np.ndarray]) -> None:
     fine = Grid(grid.bounds, 300)
     labels = fine.as_image(cell_labels(fine, positions)).astype(float)
     levels = np.arange(len(positions) + 1) - 0.5 + min(positions)
-    ax.contour(fine.xs, fine.ys, labels, levels=levels, colors="k", linestyles="--", linewidths=0.8)
+    # white dashes on a dark outline: seen on the dark background and on the bright peaks
+    lines = ax.contour(
+        fine.xs, fine.ys, labels, levels=levels, colors="w", linestyles="--", linewidths=1.2
+    )
+    lines.set(path_effects=[pe.Stroke(linewidth=2.4, foreground="k"), pe.Normal()])
+
+
+def fitted_suptitle(fig, text: str, fontsize: float = 11) -> None:
+    """The figure's title wrapped to the figure's width (a long one was clipped on both
+    sides): about 0.55 em a character."""
+    chars = max(20, int(fig.get_size_inches()[0] * 72 / (0.55 * fontsize)))
+    fig.suptitle("\n".join(textwrap.wrap(text, chars)), fontsize=fontsize)
+
+
+def _key(robots: list, symbols: list) -> tuple[list, int]:
+    """The legend's handles in two rows, the robots above the symbols (matplotlib fills a
+    legend column by column), and its number of columns; past 10 robots, one entry."""
+    if len(robots) > 10:
+        robots = [Line2D([], [], color="0.5", label=f"robots 0-{len(robots) - 1}, a colour each")]
+    ncol = max(len(robots), len(symbols))
+    blank = Line2D([], [], alpha=0.0, label=" ")
+    rows = [row + [blank] * (ncol - len(row)) for row in (robots, symbols)]
+    return [h for pair in zip(*rows, strict=True) for h in pair], ncol
 
 
 def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, path: Path) -> None:
@@ -80,20 +103,20 @@ def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, p
         axis.set_ylim(scenario.map[1])
     # the key sits under the maps so that it never hides a source or a path
     grey = {"color": "0.5", "ls": "none", "ms": 7}
-    keys = [
-        *ax.get_legend_handles_labels()[0],
+    border = [pe.Stroke(linewidth=2.4, foreground="k"), pe.Normal()]
+    symbols = [
         Line2D([], [], marker="s", mec="w", **grey, label="start"),
         Line2D([], [], marker="o", mec="w", **grey, label="end"),
         Line2D([], [], marker="*", ms=12, mfc="w", mec="k", ls="none", label="source found (t)"),
         Line2D([], [], marker="*", ms=12, mfc="none", mec="r", ls="none", label="source missed"),
-        Line2D([], [], color="k", ls="--", lw=0.8, label="final Voronoi cells"),
+        Line2D([], [], color="w", ls="--", lw=1.2, path_effects=border, label="final cells"),
     ]
-    fig.legend(
-        handles=keys, loc="outside lower center", ncol=min(len(keys), 8), fontsize=8, frameon=False
-    )
-    fig.suptitle(
-        f"{result.get('policy', 'dias')} on {scenario.name}: {outcome(result)}\n"
-        f"(found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})"
+    keys, ncol = _key(ax.get_legend_handles_labels()[0], symbols)
+    fig.legend(handles=keys, loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
+    fitted_suptitle(
+        fig,
+        f"{result.get('policy', 'dias')} on {scenario.name}: {outcome(result)} "
+        f"(found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})",
     )
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -7,8 +7,9 @@ import math
 import os
 import sys
 from collections.abc import Callable
+from importlib import metadata
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 
 class UsageError(Exception):
@@ -24,8 +25,22 @@ def one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
 
+def version() -> str:
+    """The installed dias's version (``unknown`` when run from a tree never installed)."""
+    try:
+        return metadata.version("dias")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """An argparse parser whose errors are one line, like every other error of the tools."""
+    """An argparse parser whose errors are one line, like every other error of the tools;
+    one with ``--help`` also has ``--version``."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self.add_help:
+            self.add_argument("--version", action="version", version=f"%(prog)s {version()}")
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -231,3 +231,15 @@ def test_outputs_go_to_runs_only_outside_a_python_project(tmp_path: Path, monkey
     assert sim_main(argv) == 0
     assert not (project / "runs").exists()
     assert (tmp_path / "data" / "dias" / "runs" / "paper3-trial00-s0" / "result.json").exists()
+
+
+def test_every_command_says_its_version(capsys) -> None:
+    """--version comes with every tool's parser (swarm.cliutil.OneLineParser)."""
+    from importlib.metadata import version
+
+    from dias.study.cli import main as study_main
+
+    assert sim_main(["--version"]) == 0
+    assert study_main(["loss", "--version"]) == 0
+    said = capsys.readouterr().out.splitlines()
+    assert said == [f"dias-sim {version('dias')}", f"dias-study loss {version('dias')}"]

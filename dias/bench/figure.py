@@ -10,8 +10,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 
 from dias.bench.authors import DISPLAY, authors_entry
+from dias.figures import fitted_suptitle
 from fieldsim.paper import authors_results
 
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -71,12 +73,20 @@ def fig2(
         ax.set_xlim(0, xmax)
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8)
+        handles = ax.get_legend_handles_labels()[0]
+        if any(authors_entry(theirs, s, a) for a in algorithms):
+            handles.append(
+                Line2D(
+                    [], [], marker="o", mfc="none", color="0.4", ls="none", label="authors' mean"
+                )
+            )
+        if handles:
+            ax.legend(handles=handles, fontsize=8)
     axes[0][0].set_ylabel("WRMSE")
-    fig.suptitle(
+    fitted_suptitle(
+        fig,
         "Fig. 2: mean WRMSE ± sd over trials; a finished trial holds its last value; "
-        "circles: authors' means",
+        "circles: the authors' means, in the colour of the algorithm",
         fontsize=9,
     )
     fig.savefig(path, dpi=120)

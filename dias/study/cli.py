@@ -27,10 +27,10 @@ examples:
       DIAS under gossip loss 0-0.8 and t_c 1, 5, 10 on paper3 and the 6- and
       10-robot swarms, 3 trials each, and the other loss models (135 trials,
       about 8 minutes on 2 cores)
-  dias-study loss --sets swarm10 --trials 20 --losses 0,0.2 --rounds 5 \
+  dias-study loss --sets swarm10 --trials 20 --losses 0,0.2 --rounds 5 \\
           --models none --out runs/loss-swarm10
       more trials where it matters: ten robots, 20% gossip loss
-  dias-study loss --runtime zenoh --sets paper3 --trials 3 --losses 0,0.2 \
+  dias-study loss --runtime zenoh --sets paper3 --trials 3 --losses 0,0.2 \\
           --rounds 5 --models none --out runs/loss-zenoh
       the same study over real processes, one per robot
   dias-study stop --out runs/stop

@@ -25,7 +25,7 @@ from swarm.cliutil import UsageError
 ALL_KINDS = "consensus,state,samples,sources"
 MODEL_HELP = {
     "kinds": "--loss P on every kind (consensus, state, samples, sources)",
-    "burst": "Gilbert-Elliott bursts on the gossip: enter 0.05, leave 0.2 (20%% bad)",
+    "burst": "Gilbert-Elliott bursts on the gossip: enter 0.05, leave 0.2 (20% bad)",
     "outage": "every message between robots 0 and 1 lost for iterations 10-40",
 }
 
@@ -212,6 +212,8 @@ def figure(rows: list[Row], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from dias.figures import fitted_suptitle
+
     sets = list(dict.fromkeys(r.set for r in rows))
     fig, axes = plt.subplots(
         2, len(sets), figsize=(4.4 * len(sets), 7.5), squeeze=False, constrained_layout=True
@@ -238,7 +240,9 @@ def figure(rows: list[Row], path: Path) -> None:
                             zorder=3, label=f"{r.point.label} (t_c={r.point.rounds})")  # fmt: skip
                 dis.scatter([x], [r.c_k], marker=markers[r.point.model], color="black", zorder=3)
         trials = mine[0].trials
-        its.set_title(f"{s} ({trials} trials, graph density {mine[0].density:.2f})")
+        its.set_title(
+            f"{s} ({trials} trial{'s' if trials != 1 else ''}, graph density {mine[0].density:.2f})"
+        )
         its.set_xlabel("gossip loss rate")
         its.set_ylabel("mean iterations to find every source")
         its.legend(fontsize="small")
@@ -246,6 +250,8 @@ def figure(rows: list[Row], path: Path) -> None:
         dis.set_ylabel("disagreement left after t_c rounds (share)")
         dis.set_ylim(-0.03, 1.05)
         dis.legend(fontsize="x-small", ncol=2)
-    fig.suptitle("DIAS under message loss: search cost (top) and consensus disagreement (bottom)")
+    fitted_suptitle(
+        fig, "DIAS under message loss: search cost (top) and consensus disagreement (bottom)"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -132,6 +132,8 @@ def figure(rows: list[Row], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from dias.figures import fitted_suptitle
+
     fig, (curve, cost) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
     for group in dict.fromkeys(r.group for r in rows):
         mine = sorted((r for r in rows if r.group == group), key=lambda r: r.beta)
@@ -157,6 +159,6 @@ def figure(rows: list[Row], path: Path) -> None:
     cost.set_ylabel("iterations (mean)")
     cost.set_title("what the confidence costs")
     cost.legend(fontsize="small")
-    fig.suptitle("--stop self: the swarm decides it is done")
+    fitted_suptitle(fig, "--stop self: the swarm decides it is done")
     fig.savefig(path, dpi=120)
     plt.close(fig)
