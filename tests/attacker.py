@@ -192,6 +192,7 @@ def attack(args: argparse.Namespace) -> dict:
     deadline = time.monotonic() + args.duration
     scanned = False
     seen["first_sent"] = time.time()
+    print("attacking", flush=True)  # the test starts the run once it reads this
     while time.monotonic() < deadline and not (args.until and args.until.exists()):
         t = latest[0]
         for dt in range(3):

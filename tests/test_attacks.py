@@ -95,7 +95,8 @@ def _attacked(swarm: dict, name: str, attacker: list[str]) -> tuple[dict, dict]:
         text=True,
     )
     try:
-        time.sleep(1.0)  # it is waiting for the field when the run starts
+        # it is attacking, waiting for the field, when the run starts
+        assert hostile.stdout is not None and hostile.stdout.readline() == "attacking\n"
         began = time.time()
         # paced (which changes when things happen, not what is decided), so that the run
         # outlasts the attacker's start on a loaded machine

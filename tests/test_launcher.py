@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.processes]
     [
         (["-p", "beta=nan"], "beta must be a finite number"),
         (["--loss", "2"], "loss probability"),
-        (["--policy", "nope"], "invalid choice"),
+        (["--policy", "nope"], "unknown policy 'nope'"),
         (["--run", "a/b"], "run name"),
         (["--port", "0"], "--port"),
         (["--start-timeout", "nan"], "--start-timeout"),

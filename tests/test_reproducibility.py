@@ -36,7 +36,8 @@ def test_a_varied_width_run_is_the_same_in_every_fresh_process(tmp_path: Path) -
         procs.append(subprocess.Popen([sys.executable, "-c", code], env=env, cwd=tmp_path))
     assert [p.wait(timeout=600) for p in procs] == [0] * len(procs)
     runs = [json.loads((tmp_path / str(k) / "result.json").read_text()) for k in range(3)]
-    assert runs[0]["iterations"] == 120 and any("seeking" in m for m in runs[0]["modes"])
+    # the premise: a long run that seeks (before the fix it parted at iteration 104)
+    assert runs[0]["iterations_run"] > 90 and any("seeking" in m for m in runs[0]["modes"])
     for other in runs[1:]:
         for key in ("iterations", "trajectories", "modes", "targets", "sources", "wrmse"):
             assert other[key] == runs[0][key], key
