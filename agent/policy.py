@@ -26,15 +26,12 @@ from agent.control.mpc import MpcSettings
 from agent.estimate.gp import GPSettings
 from agent.estimate.grid import Grid
 from agent.settings import Settings
-from swarm.messages import MODES
+from swarm.messages import MODES, Mode
 
 SHARING = ("cell", "all")
 """``cell``: own samples go to the peer whose Voronoi cell holds them (DIAS);
 ``all``: every sample goes to every peer (the centralised baselines)."""
 
-Mode = Literal["warmup", "sensing", "seeking"]
-"""What a robot is doing: the warm-up, exploring (active sensing) or seeking a target.
-The names are the wire's (:data:`swarm.messages.MODES`)."""
 DECLARING_MODE: Mode = "seeking"
 """Under the default found rule (``authors``) a robot asks the field whether it is at a
 source only in this mode: a policy that never seeks declares nothing."""
@@ -157,7 +154,7 @@ def check_policy(policy: Any) -> None:
     name = getattr(policy, "name", None)
     who = f"policy {name!r}" if isinstance(name, str) else f"policy {type(policy).__name__}"
     if not isinstance(name, str) or not name:
-        raise PolicyError(f"{who}: 'name' must be a non-empty string, got {name!r}")
+        raise PolicyError(f"{who}: 'name' must be a non-empty string, got {_short(name)}")
     for method in ("attach", "local_coefficients", "decide", "after_move"):
         if not callable(getattr(policy, method, None)):
             raise PolicyError(f"{who}: has no method {method}() (agent.policy.Policy)")

@@ -12,7 +12,7 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -43,8 +43,10 @@ RUN = "run"
 """Run bookkeeping for observers: a robot's start/finish, the field's scenario (JSON info)."""
 RUN_EVENTS = ("start", "finish", "scenario")
 
-MODES = ("warmup", "sensing", "seeking")
-"""What a robot may say it is doing: the warm-up, ergodic sensing, or seeking a target."""
+Mode = Literal["warmup", "sensing", "seeking"]
+MODES: tuple[Mode, ...] = get_args(Mode)
+"""What a robot may say it is doing: the warm-up, exploring (active sensing), or seeking a
+target."""
 
 REPLY_OF: dict[str, str] = {
     MEASURE: MEASURE_REPLY,
