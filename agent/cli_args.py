@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import textwrap
 
-from agent.params import split_assignment, tunables
+from agent.params import described, split_assignment
 from agent.policies import BUILTIN, POLICIES, make_policy, resolve
 from agent.policy import PolicyError
 from agent.presets import PRESETS, preset_assignments
@@ -28,13 +28,36 @@ def _wrap(text: str) -> str:
     return textwrap.fill(text, 78, break_on_hyphens=False, subsequent_indent="  ")
 
 
+def _rows(items: list[tuple[str, object, str]]) -> list[str]:
+    """``  name=default  meaning`` lines, the meanings in one column."""
+    cells = [
+        (f"{name}={'' if value is None else _plain(value)}", why) for name, value, why in items
+    ]
+    width = max(len(c) for c, _ in cells) + 2
+    return [f"  {c:<{width}}{why}" for c, why in cells]
+
+
+def _plain(value: object) -> str:
+    if value is None:
+        return "none"
+    return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else str(value)
+
+
 def setting_names() -> str:
-    """The --param names, for the commands' --help: robot settings, then each policy's."""
+    """The --param names for the commands' --help, each with its default and meaning: the
+    robot settings, then each policy's (a variant of DIAS lists only what differs)."""
     example = paper_trial("paper3", 0)  # the oracle's factory needs some scenario
-    lines = [_wrap("robot settings for --param (any policy): " + ", ".join(Settings.names()))]
+    lines = ["robot settings for -p NAME=VALUE (any policy), with their defaults:"]
+    lines += _rows(Settings().described())
+    dias = {(n, v) for n, v, _ in described(make_policy("dias", example))}
     for name in BUILTIN:
-        params = tunables(make_policy(name, example))
-        lines.append(_wrap(f"{name} parameters: " + ", ".join(params)))
+        items = described(make_policy(name, example))
+        if name != "dias" and name.startswith("dias"):
+            items = [x for x in items if (x[0], x[1]) not in dias]
+            lines.append(f"{name} parameters: dias's, and")
+        else:
+            lines.append(f"{name} parameters:")
+        lines += _rows(items)
     return "\n".join(lines)
 
 

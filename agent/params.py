@@ -86,6 +86,29 @@ def tunables(obj: Any, prefix: str = "") -> dict[str, Leaf]:
     return out
 
 
+def meaning(cls: type, name: str) -> str:
+    """The one-line meaning of ``cls``'s parameter ``name``: the ``meanings`` a class of its
+    MRO declares for it, or ``""``."""
+    for klass in cls.__mro__:
+        said = klass.__dict__.get("meanings", {})
+        if name in said:
+            return said[name]
+    return ""
+
+
+def described(obj: Any, prefix: str = "") -> list[tuple[str, Leaf, str]]:
+    """Every tunable leaf as (dotted path, default, meaning), in :func:`tunables`' order."""
+    out: list[tuple[str, Leaf, str]] = []
+    params = get_params(obj)
+    for name in _tunable_names(obj):
+        value = params[name]
+        if _is_component(value):
+            out.extend(described(value, f"{prefix}{name}."))
+        else:
+            out.append((prefix + name, value, meaning(type(obj), name)))
+    return out
+
+
 def parse_value(raw: str, current: Leaf, name: str) -> Leaf:
     """``raw`` as the type of ``current`` (bool, int, float, str, or a tuple of floats)."""
     try:

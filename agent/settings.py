@@ -16,10 +16,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from agent.estimate.gp import GPSettings
-from agent.params import non_negative, one_of, parse_value, positive, whole
+from agent.params import described, meaning, non_negative, one_of, parse_value, positive, whole
 from swarm.consensus import WEIGHTINGS
 
 DEFAULT_MAX_ITERS = 1000
@@ -36,6 +36,23 @@ NEIGHBOURS = ("cells", "delaunay")
 @dataclass(frozen=True)
 class Settings:
     """A robot's run settings (map units are metres)."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "consensus_rounds": "gossip rounds t_c per iteration (0: no averaging)",
+        "consensus_weights": "how neighbours are weighted: metropolis, or equal (the authors')",
+        "neighbours": "who gossips: cells touching on the grid, or delaunay (the authors')",
+        "grid_size": "grid points per axis for the estimate and the decisions",
+        "found_rule": "who may declare: authors (a seeking robot) or paper (any sample)",
+        "found_radius": "d, a source is found within this of it (m; default: the scenario's)",
+        "timeout": "how long a robot waits for a peer in one phase (s)",
+        "gossip_timeout": "how long it waits for a neighbour's gossip in one round (s)",
+        "stop": "the run ends when every source is found (supervisor) or the robots agree (self)",
+        "stop_beta": "self-stop: the UCB coefficient of 'nothing is left'",
+        "stop_level": "self-stop: the residual's UCB must be below this everywhere",
+        "stop_radius": "self-stop: declared sources' surroundings within this are exempt (m)",
+        "stop_cover": "self-stop: every point must be within this of a sample (m)",
+        "stop_endgame": "self-stop: share of the cell unseen at which a robot covers the rest",
+    }
 
     consensus_rounds: int = 5
     consensus_weights: str = "metropolis"  # or "equal", the authors' plain mean
@@ -88,6 +105,12 @@ class Settings:
             **{k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("gp", {}).items()}
         )
         return cls(gp=gp, **d)
+
+    def described(self) -> list[tuple[str, Any, str]]:
+        """(name as -p gives it, value, meaning) of every robot setting and GP setting."""
+        top = [(n, getattr(self, n), meaning(Settings, n)) for n in self.names() if "." not in n]
+        gp = [(f"gp.{n}", v, why) for n, v, why in described(self.gp)]
+        return top + gp
 
     @staticmethod
     def names() -> list[str]:

@@ -200,3 +200,21 @@ def test_a_policy_sees_a_read_only_view_not_the_brain() -> None:
     # with no target the brain holds the robot where it is (MPC to its own position)
     for traj in r["trajectories"]:
         assert np.hypot(*(np.array(traj[-1]) - np.array(traj[0]))) < 1e-9
+
+
+def test_every_parameter_has_a_meaning_and_help_lists_it_with_its_default() -> None:
+    """-p NAME=VALUE reaches each of these; --help shows each with its default and a line."""
+    from agent.cli_args import setting_names
+    from agent.params import described
+    from agent.settings import Settings
+    from fieldsim import paper_trial
+
+    shown = setting_names()
+    items = Settings().described()
+    for name in sorted(POLICIES):
+        items += described(make_policy(name, paper_trial("paper3", 0)))
+    missing = sorted({n for n, _, why in items if not why})
+    assert missing == [] and len(items) > 100
+    for name, _, why in items:
+        assert why in shown and f"  {name}=" in shown, name
+    assert "  beta=2.0 " in shown and "  gp.max_iter=30 " in shown

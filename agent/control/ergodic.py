@@ -22,6 +22,7 @@ Abraham and Murphey (2018) does.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -34,6 +35,13 @@ from agent.params import non_negative, positive, whole
 class ErgodicSettings:
     """Receding horizon (steps), control weight, and the map-edge barrier's weight and
     margin (unit square)."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "horizon": "ergodic control: steps it plans ahead",
+        "r": "ergodic control: weight of the control effort",
+        "barrier_weight": "ergodic control: weight of the barrier that keeps the robot on the map",
+        "barrier_margin": "ergodic control: width of that barrier, as a share of the map",
+    }
 
     horizon: int = 15
     r: float = 0.01

@@ -10,6 +10,7 @@ up once; each call only updates the linear cost term.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import osqp
@@ -27,6 +28,11 @@ _FALLBACK_KD = 5.0
 @dataclass(frozen=True)
 class MpcSettings:
     """What a policy asks of the brain's seeking controller: horizon and control weight."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "horizon": "seeking MPC: steps it plans ahead",
+        "r": "seeking MPC: weight of the control effort against the distance to the target",
+    }
 
     horizon: int = 10
     r: float = 0.01

@@ -30,6 +30,7 @@ same hyperparameters to round-off; ``tests/test_gp.py`` checks that.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
@@ -58,6 +59,22 @@ class GPSettings:
     The length-scale and signal bounds are the authors'; the noise bound is not:
     they kept scikit-learn's lower bound of 1e-5, this allows 1e-8 (docs/algorithm.md).
     """
+
+    meanings: ClassVar[dict[str, str]] = {
+        "length_scale": "the RBF length scale's start (m)",
+        "length_scale_bounds": "its bounds lo,hi (m)",
+        "signal_variance": "the signal variance's start",
+        "signal_variance_bounds": "its bounds lo,hi",
+        "noise_variance": "the noise variance's start",
+        "noise_variance_bounds": "its bounds lo,hi",
+        "jitter": "added to the kernel's diagonal for a stable factorisation",
+        "max_iter": "L-BFGS-B iterations per start",
+        "restart_every": "every n-th fit also starts from restart_length_scales",
+        "restart_length_scales": "those starts' length scales (m)",
+        "max_samples": "past this many samples, fit the nearest (0: all)",
+        "warm_start": "start each fit from the last optimum (the authors refit afresh)",
+        "random_restarts": "extra random starts per fit (the authors' n_restarts_optimizer)",
+    }
 
     length_scale: float = 1.0
     length_scale_bounds: tuple[float, float] = (0.5, 2.0)

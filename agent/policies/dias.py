@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
+from typing import ClassVar
 
 import numpy as np
 
@@ -61,6 +62,26 @@ class PeakSeeker:
 
 class DiasPolicy:
     """Hybrid controller: LCB source identification, MPC seeking, ergodic active sensing."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "beta": "a peak is a potential source when mu - beta * spread clears tau(t)",
+        "lcb_spread": "that spread: std (the authors') or var (the paper's)",
+        "tau0": "the threshold tau(t) = tau0 - tau_decay * t, at t = 0",
+        "tau_decay": "how fast tau(t) falls per iteration",
+        "warmup": "iterations of pure exploration before any seeking",
+        "found_ignore_radius": "peaks this close to a declared source are not candidates (m)",
+        "stuck_step": "a seeking step shorter than this counts as stalled (m)",
+        "stuck_count": "stalled steps in a row that mark the place stuck",
+        "stuck_radius": "peaks this close to a stuck place are ignored (m)",
+        "alpha": "the EID's weight of exploration (the spread term) against the mean",
+        "eid_spread": "the EID's spread: std (the authors') or var (the paper's)",
+        "modes": "cosine modes per axis of the ergodic basis",
+        "weights": "the modes' weights lambda_k: paper (1+|k|^2)^-3/2 or authors exp(-0.8|k|)",
+        "gamma_update": "when a sample's spread enters the EID: after_move, after_fit (authors)",
+        "eid_scaling": "I_k as a density (density) or as the authors' unnormalised sum",
+        "stale_ck": "gossip the c_k of the last sensing step, as the authors did",
+        "peak_refine": "candidate peaks refined by a parabola, or found the authors' way",
+    }
 
     name = "dias"
     share_samples = "cell"

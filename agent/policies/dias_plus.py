@@ -18,7 +18,7 @@ Everything else, and every message, is DIAS's: it stays decentralised.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
@@ -34,6 +34,15 @@ from agent.policy import RobotView
 
 class DiasPlusPolicy(DiasPolicy):
     """DIAS with candidates from a source-term estimate, and EID on the residual."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "resolve_radius": "estimated sources this close to a declared one are ignored (m)",
+        "known_variance": "the variance of the Gaussian sources the mean is explained by (m^2)",
+        "fit_radius": "declared sources' weights are fitted to the mean within this (m)",
+        "source_level": "a new source is estimated while the residual peaks above this",
+        "fit_margin": "the fit uses the mean within this of the cell (m)",
+        "fit_stride": "the fit uses every n-th grid point per axis",
+    }
 
     name = "dias_plus"
 

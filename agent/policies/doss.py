@@ -8,6 +8,8 @@ suppressing a square around it.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from agent.control.mpc import MpcSettings
@@ -36,6 +38,10 @@ def suppressed_top(grid_size: int, score: np.ndarray, n: int, radius: int = 5) -
 
 class DossPolicy(HeldTargets):
     """Shared-data UCB targets with suppression, min-max assigned, redrawn when all arrive."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "suppress_cells": "each pick suppresses a square of this many grid cells either side",
+    }
 
     name = "doss"
 

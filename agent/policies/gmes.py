@@ -21,6 +21,7 @@ DIAS_with_GMES (:class:`GmesSeeker`), in a box around DIAS's best peak.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
@@ -36,6 +37,15 @@ from agent.policy import RobotView
 @dataclass(frozen=True)
 class GmesSettings:
     """The authors' batch-search constants."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "candidates": "GMES: random candidates for x*, the UCB-best point",
+        "spread": "GMES: spread of the batch's starting points around x* (m)",
+        "steps": "GMES: gradient steps of the information ascent",
+        "lr": "GMES: step size of the information ascent",
+        "noise": "GMES: measurement noise variance assumed by the information",
+        "local": "GMES: samples nearest x* that the information is conditioned on",
+    }
 
     candidates: int = 100
     spread: float = 1.0
@@ -194,6 +204,12 @@ class GmesSeeker:
     single-point information ascent.  Everything else is DIAS's (the EID keeps
     the mean term: the paper changes only the target; see docs/baselines.md).
     """
+
+    meanings: ClassVar[dict[str, str]] = {
+        "radius": "x* is sought among random candidates within this of DIAS's peak (m)",
+        "beta0": "the candidates' UCB coefficient beta0 - beta_decay * t, at t = 0",
+        "beta_decay": "how fast that coefficient falls per iteration",
+    }
 
     name = "gmes"
 

@@ -11,6 +11,8 @@ and under their found rule a robot declares a source only while seeking.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from agent.control.mpc import MpcSettings
@@ -22,6 +24,12 @@ from agent.policy import Decision, RobotView
 
 class GreedyBOPolicy:
     """Seek the highest UCB point of the own cell, skipping visited targets and found sources."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "ucb_beta": "the target is the cell's best mu + ucb_beta * std",
+        "visited_radius": "a target counts as visited once the robot came this close (m)",
+        "skip_radius": "candidates this close to a visited target or a found source are skipped",
+    }
 
     name = "greedybo"
     share_samples = "cell"

@@ -14,6 +14,7 @@ a robot declares a source it passes within d).
 from __future__ import annotations
 
 import itertools
+from typing import ClassVar
 
 import numpy as np
 
@@ -38,6 +39,13 @@ def minmax_assignment(robots: np.ndarray, targets: np.ndarray) -> tuple[int, ...
 
 class HeldTargets:
     """Base of the shared-data baselines; a subclass supplies :meth:`points`."""
+
+    meanings: ClassVar[dict[str, str]] = {
+        "beta0": "UCB coefficient beta(t) = max(beta_min, beta0 - beta_decay * t), at t = 0",
+        "beta_decay": "how fast beta(t) falls per iteration",
+        "beta_min": "the floor of beta(t)",
+        "reach_radius": "a batch of targets is held until every robot is this close to its own",
+    }
 
     name = "held-targets"
     share_samples = "all"  # every sample to every peer: all robots hold the same data
