@@ -31,13 +31,14 @@ STATUS = "JSON.stringify(Object.assign({}, document.getElementById('status').dat
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
-    """local.sh on paper3 trial 0 with --view, paced to 0.4 s an iteration so that a viewer
-    sees it run; the client and the browser watch it at the same time."""
+    """local.sh on paper3 trial 0 with --view, paced to 1 s an iteration so that a viewer
+    sees it run (the 37 iterations outlast a headless Chromium's start beside two busy
+    processes on 2 cores); the client and the browser watch it at the same time."""
     out = tmp_path_factory.mktemp("live")
     port = free_port()
     cmd = ["bash", str(ROOT / "deploy" / "local.sh"), "--set", "paper3", "--trial", "0"]
     proc = subprocess.Popen(
-        [*cmd, "--view", str(port), "--period", "0.4", "--out", str(out)],
+        [*cmd, "--view", str(port), "--period", "1.0", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
