@@ -73,17 +73,9 @@ def _is_component(value: Any) -> bool:
     return not isinstance(value, type) and not isinstance(value, Leaf)
 
 
-def tunables(obj: Any, prefix: str = "") -> dict[str, Leaf]:
+def tunables(obj: Any) -> dict[str, Leaf]:
     """Every tunable leaf by dotted path, e.g. ``{"beta": 2.0, "mpc.horizon": 10, ...}``."""
-    out: dict[str, Leaf] = {}
-    params = get_params(obj)
-    for name in _tunable_names(obj):
-        value = params[name]
-        if _is_component(value):
-            out.update(tunables(value, f"{prefix}{name}."))
-        else:
-            out[prefix + name] = value
-    return out
+    return {name: value for name, value, _ in described(obj)}
 
 
 def meaning(cls: type, name: str) -> str:
@@ -97,7 +89,7 @@ def meaning(cls: type, name: str) -> str:
 
 
 def described(obj: Any, prefix: str = "") -> list[tuple[str, Leaf, str]]:
-    """Every tunable leaf as (dotted path, default, meaning), in :func:`tunables`' order."""
+    """Every tunable leaf as (dotted path, current value, meaning), depth first."""
     out: list[tuple[str, Leaf, str]] = []
     params = get_params(obj)
     for name in _tunable_names(obj):
