@@ -56,6 +56,17 @@ def _span(text: str) -> tuple[int, float]:
     return first, last
 
 
+def _count(text: str) -> int:
+    """--count: a whole number >= 1, checked when parsed."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog=PROG,
@@ -72,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--robot", type=_ints, metavar="ID[,ID]", help="only from these robots")
     f.add_argument("--kind", metavar="K[,K]", help="only these kinds, e.g. state,sources")
     f.add_argument("--iteration", type=_span, metavar="T|A-B", help="only these iterations")
-    f.add_argument("--count", type=int, metavar="N", help="stop after N lines")
+    f.add_argument("--count", type=_count, metavar="N", help="stop after N lines")
     return p
 
 
@@ -148,8 +159,6 @@ async def live(args: argparse.Namespace, emit: Callable[[dict[str, Any]], bool])
 
 
 def echo(args: argparse.Namespace) -> int:
-    if args.count is not None and args.count < 1:
-        raise UsageError(f"--count must be >= 1, got {args.count}")
     if (args.recording is None) == (not args.run):
         raise UsageError("give a recording, or --run NAME (and --connect) to watch live")
     keep, left = keeper(args), [math.inf if args.count is None else args.count]

@@ -50,3 +50,19 @@ def test_a_secure_live_run_and_its_recording_echo_the_same_state_messages(
     by_key = {(m["from"], m["t"]): m for m in recorded}
     assert all(by_key[(m["from"], m["t"])] == m for m in heard)
     assert by_key[(0, 0)]["body"]["position"] == result["trajectories"][0][0]
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--count", "0"], "argument --count"),
+        (["--iteration", "5-2"], "argument --iteration"),
+        (["--robot", "x"], "argument --robot"),
+        ([], "give a recording, or --run NAME"),
+        (["/no/such.mcap"], "no such file"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(argv: list[str], says: str, capsys) -> None:
+    assert echo_main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err, err
