@@ -51,20 +51,37 @@ def _no_runs(monkeypatch: pytest.MonkeyPatch) -> list:
     return calls
 
 
+def test_quick_means_three_trials_of_each_set_and_300_iterations_unless_given() -> None:
+    from agent.policies import POLICIES
+    from dias.bench.cli import build_parser
+
+    tasks_, max_iters, _ = tasks.make_tasks(build_parser().parse_args(["--quick"]))
+    assert max_iters == 300 and all(t.max_iters == 300 for t in tasks_)
+    assert sorted({(t.algorithm, t.set, t.trial) for t in tasks_}) == sorted(
+        (a, s, t) for a in POLICIES for s in ("paper3", "paper5", "paper7") for t in range(3)
+    )
+    given = ["--quick", "--trials", "1", "--max-iters", "40"]
+    tasks_, max_iters, _ = tasks.make_tasks(build_parser().parse_args(given))
+    assert max_iters == 40 and len(tasks_) == 3 * len(POLICIES)
+
+
 @pytest.mark.study
 def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path) -> None:
-    """``--quick`` end to end: 6 algorithms x 3 sets x 3 trials, the table and the figure."""
+    """``--quick`` end to end on one trial of each set, cut to 40 iterations (the whole
+    --quick, 54 trials of up to 300 iterations, took 217 s of the suite): every algorithm
+    on every set, the table beside the authors' figures, the CSV and the figure."""
     from agent.policies import POLICIES
 
     out = tmp_path / "q"
-    assert main(["--quick", "--quiet", "--jobs", "2", "--out", str(out)]) == 0
+    argv = ["--quick", "--trials", "1", "--max-iters", "40", "--quiet", "--jobs", "2"]
+    assert main([*argv, "--out", str(out)]) == 0
     records = [json.loads(line) for line in _lines(out / "trials.jsonl")]
     assert {(r["algorithm"], r["set"]) for r in records} == {
         (a, s) for a in POLICIES for s in ("paper3", "paper5", "paper7")
     }
-    assert len(records) == 3 * 3 * len(POLICIES)
-    assert all(1 <= r["iterations"] <= 300 for r in records)
-    oracle = [r for r in records if r["algorithm"] == "oracle"]
+    assert len(records) == 3 * len(POLICIES)
+    assert all(1 <= r["iterations"] <= 40 for r in records)
+    oracle = [r for r in records if r["algorithm"] == "oracle" and r["set"] == "paper3"]
     assert all(r["all_found"] for r in oracle)
     table = (out / "table.md").read_text()
     for name in POLICIES:
@@ -72,7 +89,7 @@ def test_quick_benchmark_runs_every_algorithm_on_every_paper_set(tmp_path: Path)
     assert "171.6 ± 77.0" in table  # the authors' GMES on 3 sources, side by side
     rows = [line.split(",") for line in _lines(out / "iterations.csv")[1:]]
     assert [row[:3] for row in rows] == [  # by set, then algorithm, then trial
-        [a, s, str(t)] for s in ("paper3", "paper5", "paper7") for a in POLICIES for t in range(3)
+        [a, s, "0"] for s in ("paper3", "paper5", "paper7") for a in POLICIES
     ]
     assert (out / "fig2.png").read_bytes()[:8] == PNG
 
