@@ -29,7 +29,8 @@ algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-ru
 robustness:              --loss P  --loss-seed S  --loss-kinds K,K  --loss-burst ENTER,LEAVE
                          --loss-outage A,B,T0,T1   (seeded loss, as dias-sim)
 pace:                    --period SECONDS  each robot's iteration lasts at least this long,
-                         as on robots whose controllers run at a fixed rate (default 0)
+                         as on robots whose controllers run at a fixed rate (default 0;
+                         with --view 0.25, four iterations a second, to be watched)
 security:                default: mutual TLS with a fresh CA in DIR/certs (dias-certs) and
                          the access rules of docs/security.md
                          --certs CERTS  use these certificates instead of fresh ones
@@ -38,11 +39,14 @@ security:                default: mutual TLS with a fresh CA in DIR/certs (dias-
                          --port P       the field's port, where everyone joins (default: free)
 live view:               --view [HOST:]PORT  the recorder serves the run live: Foxglove connects
                                         to ws://HOST:PORT, a browser opens http://HOST:PORT/
-                                        (HOST 127.0.0.1 unless given; docs/viewing.md)
+                                        (HOST 127.0.0.1 unless given; docs/viewing.md);
+                                        the robots start once a viewer has subscribed
+                         --no-wait      with --view, start at once
 output:                  --out DIR   (default runs/local-<run>; inside a Python project
                                       ~/.local/share/dias/runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
-                         --start-timeout SECONDS (default 30)  --quiet
+                         --start-timeout SECONDS (default 30)
+                         --quiet     no progress bar and no notes (errors only)
 environment:             DIAS_BIN: folder of the dias-* commands (default: where dias-agent is on PATH)
 
 exit status: 0 scored (lost robots are listed in result.json), 1 every robot lost or the
@@ -55,7 +59,7 @@ USAGE
 die() { echo "local.sh: error: $*" >&2; exit 2; }
 
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
-OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT=""
+OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
@@ -67,8 +71,9 @@ while [ $# -gt 0 ]; do
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2")
       case "$2" in found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;; esac
       shift 2 ;;
-    --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage|--period)
+    --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage)
       [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
+    --period) [ $# -ge 2 ] || die "--period needs a value"; PERIOD="$2"; shift 2 ;;
     --out) [ $# -ge 2 ] || die "--out needs a value"; OUT="$2"; shift 2 ;;
     --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
     --start-timeout) [ $# -ge 2 ] || die "--start-timeout needs a value"; TIMEOUT="$2"; shift 2 ;;
@@ -80,10 +85,15 @@ while [ $# -gt 0 ]; do
       [ $# -ge 2 ] || die "--view needs a value"
       case "${2##*:}" in *[!0-9]*|"") die "--view must be [HOST:]PORT, got '$2'" ;; esac
       [ "${2##*:}" -ge 1 ] && [ "${2##*:}" -le 65535 ] || die "--view: port must be in 1..65535"
-      RECORDER_EXTRA+=(--view "$2"); shift 2 ;;
+      RECORDER_EXTRA+=(--view "$2"); VIEW=1; shift 2 ;;
+    --no-wait) RECORDER_EXTRA+=(--no-wait); shift ;;
     *) die "unknown option '$1' (see deploy/local.sh --help)" ;;
   esac
 done
+
+# A viewed run is paced so that a person can follow it, unless --period says otherwise.
+[ -z "$PERIOD" ] && [ $VIEW = 1 ] && PERIOD=0.25
+[ -n "$PERIOD" ] && AGENT_EXTRA+=(--period "$PERIOD")
 
 ME=local.sh
 # shellcheck source=deploy/swarm-lib.sh
@@ -133,14 +143,24 @@ trap 'stop_all' EXIT
   --memory "$OUT/field-memory.json" \
   "${SCEN[@]}" "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
+# The recorder's progress (stdout): on a terminal a bar and the lines that matter; else those
+# lines, also kept in recorder.out; with --quiet only recorder.out.
+if [ $QUIET = 1 ]; then
+  exec 3>"$OUT/logs/recorder.out"
+elif [ -t 2 ]; then
+  exec 3>&2
+  RECORDER_EXTRA+=(--progress bar)
+else
+  exec 3> >(tee "$OUT/logs/recorder.out" >&2)
+  RECORDER_EXTRA+=(--progress lines)
+fi
 "$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
-  --exit-when-done "${RECORDER_EXTRA[@]}" \
-  >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
+  --exit-when-done "${RECORDER_EXTRA[@]}" >&3 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)
-await_recorder
+exec 3>&-
 say "run $RUN: field on $SEED_EP, $N robots, output in $OUT"
-[ ${#RECORDER_EXTRA[@]} -gt 0 ] && say "$(grep -h -m1 -o "live view at .*" "$OUT/logs/recorder.log")"
+await_recorder $VIEW
 
 AGENTS=()
 for ((i = 0; i < N; i++)); do
@@ -152,5 +172,6 @@ for ((i = 0; i < N; i++)); do
 done
 
 await_robots
+say "scoring the recording"
 # Scored from the recording alone, whoever was lost (result.json lists them).
 finish_run stop_all

@@ -31,12 +31,20 @@ stop_all() {
   for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null; done
 }
 
-# Until the recorder RECORDER says it is subscribed (robots must not talk before that).
+# Until the recorder RECORDER says it is subscribed (robots must not talk before that), at
+# most 10 s; with a live view (argument 1) as long as it waits for a viewer, after saying
+# where the view is.
 await_recorder() {
-  for _ in $(seq 100); do
+  local i=0 told=0
+  while [ "${1:-0}" = 1 ] || [ $i -lt 100 ]; do
     grep -q "recording" "$OUT/logs/recorder.log" 2>/dev/null && return
     kill -0 "$RECORDER" 2>/dev/null || { cat "$OUT/logs/recorder.log" >&2; wait "$RECORDER"; exit $?; }
+    if [ $told = 0 ] && grep -q "live view at" "$OUT/logs/recorder.log" 2>/dev/null; then
+      say "$(grep -h -m1 -o "live view at .*" "$OUT/logs/recorder.log")"
+      told=1
+    fi
     sleep 0.1
+    i=$((i + 1))
   done
 }
 

@@ -27,6 +27,7 @@ from agent.cli_args import (
 from agent.policy import DECLARING_MODE, PolicyError
 from agent.settings import Settings
 from dias.outcome import outcome
+from dias.progress import ProgressBar
 from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
 from dias.view.live import LiveView, ViewError, add_view_argument
@@ -80,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="ROBOT@T",
-        help="robot ROBOT fails before iteration T (it ran iterations 0..T-1), as a killed "
+        help="robot ROBOT fails after iteration T (it ran iterations 1..T), as a killed "
         "process does: it reports nothing more and the others search on; repeatable, one "
         "per robot.  result.json lists it under robots_lost",
     )
@@ -90,8 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="ROBOT@T",
-        help="start robot ROBOT, killed earlier by --kill, again once the swarm reaches "
-        "iteration T: it rejoins the running swarm as dias-agent --rejoin does, a few "
+        help="start robot ROBOT, killed earlier by --kill, again once the swarm has run T "
+        "iterations: it rejoins the running swarm as dias-agent --rejoin does, a few "
         "iterations on (result.json: robots_rejoined)",
     )
     out = p.add_argument_group("output")
@@ -199,26 +200,13 @@ def run(
 ) -> str:
     """Simulate with ``config`` (the robot settings and the policy's -p overrides), write the
     outputs and return the summary line."""
-    from tqdm import tqdm
-
-    # no ETA: a run ends when every source is found, mostly long before its cap
-    bar = tqdm(
-        total=args.max_iters,
-        desc=scenario.name,
-        unit="it",
-        file=sys.stderr,
-        mininterval=0.5,
-        disable=args.quiet,
-        leave=True,
-        bar_format="{desc}: iteration {n_fmt} (cap {total_fmt}){postfix} [{elapsed}, {rate_fmt}]",
-    )
     pace = Pace(args.view_rate if view is not None else 0.0)
     found: set[int] = set()
     total = len(scenario.sources)
+    bar = ProgressBar(scenario.name, args.max_iters, total, bar=not args.quiet)
 
     def on_iteration(t: int) -> None:
-        bar.set_postfix_str(f"{len(found)} of {total} sources found", refresh=False)
-        bar.update(t + 1 - bar.n)
+        bar.update(t + 1, len(found))
         pace()
 
     recorder, stream = observers(
@@ -245,7 +233,7 @@ def run(
             restarts=failures[1],
             recorder=observer,
         )
-        bar.set_postfix_str(f"{len(found)} of {total} sources found")
+        bar.update(result["iterations_run"], len(found))
     finally:
         bar.close()
         if stream is not None:  # also on Ctrl-C: the frames still waiting are recorded
@@ -295,11 +283,14 @@ def summary(result: dict, scenario: Scenario, written: list[Path]) -> str:
     )
     if result["robots_lost"]:
         lost = ", ".join(
-            f"robot {x['robot']} at iteration {x['at']}" for x in result["robots_lost"]
+            f"robot {x['robot']} after iteration {x['at']}" for x in result["robots_lost"]
         )
         line += f"; lost {lost}"
     for x in result["robots_rejoined"]:
-        line += f"; robot {x['robot']} lost at iteration {x['lost_at']}, rejoined at {x['at']}"
+        line += (
+            f"; robot {x['robot']} lost after iteration {x['lost_at']}, "
+            f"rejoined after iteration {x['at']}"
+        )
     never_sought = not any(DECLARING_MODE in modes for modes in result["modes"])
     if not result["all_found"] and result["found_rule"] == "authors" and never_sought:
         line += (
@@ -320,9 +311,16 @@ def sim_main(argv: list[str] | None = None) -> int:
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         view = None if args.view is None else LiveView(*args.view, name=PROG)
-        if view is not None and not args.quiet:
-            print(f"{PROG}: live view at {view.url} (Foxglove: {view.ws_url})", file=sys.stderr)
         try:
+            if view is not None:
+                wait = "" if args.no_wait else "; waiting for a viewer (--no-wait: start at once)"
+                if not args.quiet:
+                    print(
+                        f"{PROG}: live view at {view.url} (Foxglove: {view.ws_url}){wait}",
+                        file=sys.stderr,
+                    )
+                if not args.no_wait:
+                    view.wait_for_viewer()
             return run(args, scenario, (settings, params), out, loss, recording, failures, view)
         except (FieldUnavailable, OSError) as e:
             raise RunFailed(f"run failed: {e}") from None

@@ -27,8 +27,9 @@ from pathlib import Path
 
 import zenoh
 
+from dias.progress import SceneProgress
 from dias.view.live import LiveView, ViewError, add_view_argument
-from dias.view.stream import Sink, Stream, recording_sink
+from dias.view.stream import Observer, Sink, Stream, recording_sink
 from swarm import keys, pki, zsession
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 from swarm.mcaplog import JSON, MSGPACK, LogClock, McapLog
@@ -71,6 +72,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no notes on stderr (without it, a 'recording ...' line says when it is subscribed)",
     )
+    p.add_argument(
+        "--progress",
+        choices=("auto", "bar", "lines"),
+        nargs="?",
+        const="auto",
+        help="on stdout, a progress bar of the iterations and sources found (bar; auto: on a "
+        "terminal only) and a line when the swarm has formed, a robot is lost or rejoins, "
+        "and the run is done",
+    )
     add_view_argument(p)
     return p
 
@@ -85,6 +95,7 @@ class Recorder:
         run: str,
         *,
         sinks: Sequence[Sink] = (),
+        observers: Sequence[Observer] = (),
         exit_when_done: bool = False,
         linger: float = 0.5,
         note: Callable[[str], None] = lambda _: None,
@@ -99,7 +110,7 @@ class Recorder:
         self.error: OSError | None = None
         self.dropped = TransportStats()  # what a flood made it drop unread
         self.clock = LogClock()
-        self.stream = Stream(run, [recording_sink(log), *sinks], self.clock)
+        self.stream = Stream(run, [recording_sink(log), *sinks], self.clock, list(observers))
         self._done: asyncio.TimerHandle | None = None
 
     def _guarded(self, write: Callable[[], None]) -> None:
@@ -175,17 +186,23 @@ async def record(
         raise
     note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
     zsession.warn_if_insecure(args, pki.SUPERVISOR_IDENTITY)
+    progress = None
+    if args.progress is not None:
+        bar = None if args.progress == "auto" else args.progress == "bar"
+        progress = SceneProgress(PROG, file=sys.stdout, bar=bar)
     rec = Recorder(
         log,
         stop,
         args.run,
         sinks=[] if view is None else [view.sink],
+        observers=[] if progress is None else [progress],
         exit_when_done=args.exit_when_done,
         linger=args.linger,
         note=note,
     )
     if view is not None:
-        note(f"live view at {view.url} (Foxglove: {view.ws_url})")
+        wait = "" if args.no_wait else "; waiting for a viewer (--no-wait: start at once)"
+        note(f"live view at {view.url} (Foxglove: {view.ws_url}){wait}")
     try:
         intake = zsession.Intake(loop, rec.on_put, rec.dropped)
         session.declare_subscriber(keys.everything(args.run), intake.callback(MAX_MESSAGE_BYTES))
@@ -194,6 +211,8 @@ async def record(
             zsession.alive_to_loop(loop, rec.on_alive),
             history=True,
         )
+        if view is not None and not args.no_wait:
+            await asyncio.to_thread(view.wait_for_viewer, stop)
         note(f"recording {keys.everything(args.run)} to {out} (stop with Ctrl-C or SIGTERM)")
         while not stop.is_set():
             try:
@@ -212,6 +231,8 @@ async def record(
             rec.finish()
         except OSError as e:
             rec.error = rec.error or e
+        if progress is not None:
+            progress.close()
         if view is not None:
             view.close()
     if rec.error is not None:
