@@ -153,7 +153,7 @@ class Brain:
         )
         if reply is None:
             raise FieldUnavailable(
-                f"robot {self.id}: the field did not answer '{kind}' at iteration {t} "
+                f"robot {self.id}: the field did not answer '{kind}' in iteration {t + 1} "
                 f"within {self.settings.timeout:g} s (or refused it: a position out of the "
                 f"robot's reach)"
             )

@@ -172,7 +172,7 @@ def check_policy(policy: Any) -> None:
 def decide(policy: Policy, view: RobotView, t: int, averaged: np.ndarray | None) -> Decision:
     """``policy.decide``, its Decision checked as it leaves the policy (PolicyError)."""
     decision = policy.decide(view, t, averaged)
-    who = f"policy {policy.name!r} at iteration {t}"
+    who = f"policy {policy.name!r} in iteration {t + 1}"
     if not isinstance(decision, Decision):
         raise PolicyError(
             f"{who}: decide() returned {_short(decision)}, not an agent.policy.Decision"
@@ -200,7 +200,7 @@ def local_coefficients(policy: Policy, view: RobotView, t: int) -> np.ndarray | 
         v = np.empty(0)
     if v.ndim != 1 or not len(v) or not np.all(np.isfinite(v)):
         raise PolicyError(
-            f"policy {policy.name!r} at iteration {t}: local_coefficients() must return None "
+            f"policy {policy.name!r} in iteration {t + 1}: local_coefficients() must return None "
             f"or a 1-d array of finite numbers, got {_short(local)}"
         )
     return v

@@ -160,7 +160,10 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
                 if args.rejoin:
                     log(f"rejoining {transport.label}")
                     first, position = await rejoin(transport, args.id, settings.timeout, left)
-                    log(f"rejoined at iteration {first}, at ({position[0]:g}, {position[1]:g})")
+                    log(
+                        f"rejoined after iteration {first}, at ({position[0]:g}, "
+                        f"{position[1]:g}): its first iteration back is {first + 1}"
+                    )
                 else:
                     log(f"waiting for {n} robots and the field of {transport.label}")
                     await transport.wait_for_swarm(left)

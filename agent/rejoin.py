@@ -46,7 +46,7 @@ async def rejoin(
     heard = await transport.collect(STATE, start - 1, 0, peers, wait)
     if not heard:
         raise SwarmIncomplete(
-            f"robot {robot_id}: no peer reached iteration {start - 1} within {wait:g} s "
+            f"robot {robot_id}: no peer reached iteration {start} within {wait:g} s "
             f"(is the run over?)"
         )
     return start, reply.body["position"]

@@ -82,7 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
     f = p.add_argument_group("filters")
     f.add_argument("--robot", type=_ints, metavar="ID[,ID]", help="only from these robots")
     f.add_argument("--kind", metavar="K[,K]", help="only these kinds, e.g. state,sources")
-    f.add_argument("--iteration", type=_span, metavar="T|A-B", help="only these iterations")
+    f.add_argument(
+        "--iteration",
+        type=_span,
+        metavar="T|A-B",
+        help="only messages whose t is T (or A..B); t is the wire's index, counted from 0, "
+        "so iteration k of result.json has t = k - 1",
+    )
     f.add_argument("--count", type=_count, metavar="N", help="stop after N lines")
     return p
 

@@ -91,7 +91,7 @@ def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, p
             )
             if found:
                 axis.annotate(
-                    f"t={s['found_at']}",
+                    f"it. {s['found_at']}",
                     s["position"],
                     xytext=(6, -12),
                     textcoords="offset points",

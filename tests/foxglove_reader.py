@@ -39,12 +39,16 @@ def _unknown(msg: Any) -> bool:
 
 
 def check_json(value: Any, schema: dict[str, Any]) -> None:
-    """The subset of JSON Schema our metrics schema uses: object, required, typed fields."""
+    """The subset of JSON Schema our schemas use: object, required, typed or enum fields."""
     assert schema["type"] == "object" and isinstance(value, dict)
     assert set(schema["required"]) <= set(value)
     types = {"integer": int, "number": (int, float), "string": str}
     for key, spec in schema["properties"].items():
-        if key in value:
+        if key not in value:
+            continue
+        if "enum" in spec:
+            assert value[key] in spec["enum"], (key, value[key])
+        else:
             assert isinstance(value[key], types[spec["type"]]), (key, value[key])
 
 

@@ -102,7 +102,7 @@ def differences(result: dict, golden: dict, tolerance: float = TOLERANCE_M) -> l
         flips = [t for t, (x, y) in enumerate(zip(a, b, strict=False)) if x != y]
         if flips or len(a) != len(b):
             at = flips[0] if flips else min(len(a), len(b))
-            out.append(f"robot {robot}'s mode first differs at iteration {at}")
+            out.append(f"robot {robot}'s mode first differs in iteration {at + 1}")
     for robot, (a, b) in enumerate(zip(ours["trajectories"], golden["trajectories"], strict=True)):
         n = min(len(a), len(b))
         gap = np.abs(np.asarray(a[:n], float) - np.asarray(b[:n], float)).max(axis=1)

@@ -106,8 +106,8 @@ def broken(scenario=None):
 @pytest.mark.parametrize(
     ("factory", "says"),
     [
-        ("hunting", "policy 'says' at iteration 0: Decision mode 'hunting' is not one of"),
-        ("nan_target", "policy 'says' at iteration 0: Decision target array([nan, 1.]) is not two"),
+        ("hunting", "policy 'says' in iteration 1: Decision mode 'hunting' is not one of"),
+        ("nan_target", "policy 'says' in iteration 1: Decision target array([nan, 1.]) is not two"),
         ("not_a_decision", "decide() returned ('seeking', (1.0, 1.0)), not an agent.policy"),
         ("bad_gossip", "local_coefficients() must return None or a 1-d array of finite"),
         ("bad_sharing", "policy 'says': share_samples must be one of cell, all, got 'some'"),

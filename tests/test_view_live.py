@@ -4,12 +4,15 @@ replayed recording (dias-view): a Foxglove WebSocket client written with ``webso
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import subprocess
 import sys
 import threading
+import time
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -31,14 +34,15 @@ STATUS = "JSON.stringify(Object.assign({}, document.getElementById('status').dat
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
-    """local.sh on paper3 trial 0 with --view, paced to 1 s an iteration so that a viewer
-    sees it run (the 37 iterations outlast a headless Chromium's start beside two busy
-    processes on 2 cores); the client and the browser watch it at the same time."""
+    """local.sh on paper3 trial 0 with --view at its defaults: it waits for a viewer and
+    paces the run to 4 iterations a second.  Headless Chromium opens the page after the
+    run has started (when there is a Chromium), then a WebSocket client connects: both
+    watch the same run."""
     out = tmp_path_factory.mktemp("live")
     port = free_port()
     cmd = ["bash", str(ROOT / "deploy" / "local.sh"), "--set", "paper3", "--trial", "0"]
     proc = subprocess.Popen(
-        [*cmd, "--view", str(port), "--period", "1.0", "--out", str(out)],
+        [*cmd, "--view", str(port), "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -49,30 +53,51 @@ def live(tmp_path_factory):
 
     def watch() -> None:
         try:
-            got.update(successive_poses(f"ws://127.0.0.1:{port}/", 90, 10))
+            got.update(successive_poses(f"ws://127.0.0.1:{port}/", 120, 10))
         except BaseException as e:  # reported by the test, with the run's logs
             failed.append(e)
 
-    watcher = threading.Thread(target=watch)
-    watcher.start()
-    try:
-        yield {
-            "port": port,
-            "out": out,
-            "proc": proc,
-            "got": got,
-            "watcher": watcher,
-            "failed": failed,
-        }
-    finally:
-        watcher.join(100)
+    with contextlib.ExitStack() as stack:
+        page = None
+        if chromium() is not None:
+            page = stack.enter_context(browser())
+            _open_when_served(page, port, proc)
+        watcher = threading.Thread(target=watch)
+        watcher.start()
         try:
-            stdout, stderr = proc.communicate(timeout=120)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            stdout, stderr = proc.communicate()
-        assert proc.returncode == 0, stderr
-        assert "all 3 sources found" in stdout
+            yield {
+                "port": port,
+                "out": out,
+                "proc": proc,
+                "page": page,
+                "got": got,
+                "watcher": watcher,
+                "failed": failed,
+            }
+        finally:
+            watcher.join(130)
+            try:
+                stdout, stderr = proc.communicate(timeout=120)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                stdout, stderr = proc.communicate()
+            assert proc.returncode == 0, stderr
+            assert "all 3 sources found" in stdout
+            assert "Error" not in stderr, stderr  # an ordinary close is no error
+
+
+def _open_when_served(page, port: int, proc: subprocess.Popen) -> None:
+    """Load the page once local.sh's recorder serves it (the run waits for a viewer)."""
+    deadline = time.monotonic() + 60
+    while True:
+        assert proc.poll() is None, "local.sh ended before it served the view"
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2):
+                break
+        except OSError:
+            assert time.monotonic() < deadline, "the view was never served"
+            time.sleep(0.2)
+    page.goto(f"http://127.0.0.1:{port}/")
 
 
 def _logs(out: Path) -> str:
@@ -91,38 +116,38 @@ def _longest_successive(iterations) -> list[int]:
 
 @pytest.mark.skipif(chromium() is None, reason="no Chromium (apt-get install chromium)")
 @pytest.mark.browser
-def test_the_page_in_headless_chromium_shows_the_robots(live) -> None:
-    with browser() as page:
-        page.goto(f"http://127.0.0.1:{live['port']}/")
-        status = page.wait_for(
-            STATUS, lambda v: v and '"robots":"3"' in v and '"iteration":"-1"' not in v, 90
-        )
-        # a few more iterations, so that the trails and cells are drawn
-        page.wait_for(STATUS, lambda v: int(v.split('"iteration":"')[1].split('"')[0]) >= 8, 60)
-        ARTEFACTS.mkdir(parents=True, exist_ok=True)
-        shot = ARTEFACTS / "live-view.png"
-        page.screenshot(shot)
-        seen = json.loads(page.evaluate(STATUS))  # iteration and poses of one frame
-    assert '"connected":"true"' in status
+def test_the_page_in_headless_chromium_shows_10_successive_iterations(live) -> None:
+    page = live["page"]
+    page.wait_for(STATUS, lambda v: v and '"state":"running"' in v, 120)
+    running = json.loads(page.evaluate(STATUS))  # iteration and poses of one frame
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    shot = ARTEFACTS / "live-view.png"
+    page.wait_for(STATUS, lambda v: int(json.loads(v)["iteration"]) >= 12, 120)
+    page.screenshot(shot)  # docs/img/view-page.png is such a screenshot
+    status = page.wait_for(STATUS, lambda v: '"state":"finished"' in v, 120)
+    seen = json.loads(json.loads(status)["seen"])
+    assert len(_longest_successive(seen)) >= 10, seen
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 10_000
-    # the page's own protobuf decoder read the poses the run scored
+    # the page's own protobuf decoder read the poses the run scored, and its counts agree
     live["proc"].wait(120)
     result = json.loads((live["out"] / "result.json").read_text())
-    t = int(seen["iteration"])
-    assert json.loads(seen["poses"]) == [tr[t + 1] for tr in result["trajectories"]]
+    k = int(running["iteration"])
+    assert json.loads(running["poses"]) == [tr[k] for tr in result["trajectories"]]
+    text = page.evaluate("document.getElementById('status').textContent")
+    assert text == f"finished after {result['iterations_run']} iterations · 3 of 3 sources found"
 
 
 def test_a_websocket_client_decodes_poses_of_10_successive_iterations(live) -> None:
-    live["watcher"].join(100)
+    live["watcher"].join(130)
     got = live["got"]
     assert not live["failed"], f"the client failed: {live['failed'][0]!r}; {_logs(live['out'])}"
     run = _longest_successive(got)
     assert len(run) >= 10, f"{sorted(got)}; {_logs(live['out'])}"
-    assert all(len(got[t]) == 3 for t in run)
+    assert all(len(got[k]) == 3 for k in run)
     live["proc"].wait(120)  # then the poses seen live are those the run scored
     result = json.loads((live["out"] / "result.json").read_text())
-    for t in run:
-        assert got[t] == [tuple(tr[t + 1]) for tr in result["trajectories"]]
+    for k in run:  # iteration k: the position after k iterations
+        assert got[k] == [tuple(tr[k]) for tr in result["trajectories"]]
 
 
 def test_dias_view_replays_a_recording_to_the_same_client(tmp_path) -> None:

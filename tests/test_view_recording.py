@@ -56,11 +56,14 @@ def test_poses_are_the_scored_trajectories(paper3) -> None:
 
 def test_metrics_carry_the_scored_wrmse_and_the_found_count(paper3) -> None:
     result, _, messages = paper3
-    assert [m["iteration"] for m in messages["/metrics"]] == list(range(len(result["wrmse"])))
+    # iterations counted from 1, as in result.json
+    assert [m["iteration"] for m in messages["/metrics"]] == list(
+        range(1, len(result["wrmse"]) + 1)
+    )
     assert [m["wrmse"] for m in messages["/metrics"]] == result["wrmse"]
     found_at = [s["found_at"] for s in result["sources"]]  # 1-based iteration counts
     for m in messages["/metrics"]:
-        assert m["found"] == sum(f is not None and f <= m["iteration"] + 1 for f in found_at)
+        assert m["found"] == sum(f is not None and f <= m["iteration"] for f in found_at)
 
 
 def test_the_truth_grid_is_the_field_on_the_grid(paper3) -> None:
@@ -106,14 +109,15 @@ def test_the_log_names_each_start_declaration_and_stop(paper3) -> None:
         assert any(name == f"robot {r}" and text.startswith("stops") for name, text in lines)
     for s in result["sources"]:
         said = [text for _, text in lines if text.startswith(f"declares source {s['id']} ")]
-        assert len(said) == 1 and said[0].endswith(f"t={s['found_at'] - 1}")
+        assert len(said) == 1 and said[0].endswith(f"in iteration {s['found_at']}")
 
 
 def test_a_recording_with_a_lost_robot_logs_it_and_removes_it(tmp_path: Path) -> None:
     argv = ["--out", str(tmp_path), "--record", str(tmp_path / "run.mcap"), "--quiet"]
     assert sim_main([*argv, "--no-figure", "--kill", "1@10", "--max-iters", "30"]) == 0
     _, messages = decode_viewer_channels(tmp_path / "run.mcap")
-    assert ("robot 1", "lost: no estimate for iteration 10") in [
+    # it ran iterations 1..10 (result.json: robots_lost at 10), so 11 is the first it missed
+    assert ("robot 1", "lost: no estimate for iteration 11") in [
         (m.name, m.message) for m in messages["/log"]
     ]
     counts = [len(m.poses) for m in messages["/poses"]]
@@ -140,7 +144,7 @@ def test_a_restarted_robot_is_logged_as_rejoining_and_comes_back(tmp_path: Path)
     at = result["robots_rejoined"][0]["at"]  # 25: the restart's iteration + the join's lead
     _, messages = decode_viewer_channels(tmp_path / "run.mcap")
     lines = [(m.name, m.message) for m in messages["/log"]]
-    assert ("robot 1", "lost: no estimate for iteration 10") in lines
-    assert ("robot 1", f"rejoins at iteration {at}") in lines
+    assert ("robot 1", "lost: no estimate for iteration 11") in lines
+    assert ("robot 1", f"rejoins at iteration {at + 1}") in lines  # after iteration `at`
     counts = {m["iteration"]: m["robots"] for m in messages["/metrics"]}
-    assert [counts[t] for t in (9, 10, at - 1, at)] == [3, 2, 2, 3]
+    assert [counts[k] for k in (10, 11, at, at + 1)] == [3, 2, 2, 3]

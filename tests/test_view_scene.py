@@ -166,7 +166,8 @@ def test_a_viewer_that_stops_reading_never_blocks_or_bloats_the_logger() -> None
         with connect(view.ws_url, subprotocols=["foxglove.sdk.v1"]) as ws:
             ws.recv(timeout=10)  # serverInfo
             advertised = _json.loads(ws.recv(timeout=10))["channels"]
-            sub = [{"id": 1, "channelId": advertised[0]["id"]}]
+            blob = next(c for c in advertised if c["topic"] == "/blob")
+            sub = [{"id": 1, "channelId": blob["id"]}]
             ws.send(_json.dumps({"op": "subscribe", "subscriptions": sub}))
             for i in range(200):  # until the first message arrives: it is subscribed
                 view.sink(packet, i)

@@ -14,12 +14,15 @@ topic           schema                  what
 ``/estimate``   foxglove.Grid           the swarm's estimate: each GP mean in its cell
 ``/truth``      foxglove.Grid           the true field (the supervisor's view)
 ``/log``        foxglove.Log            start, join, lost, declare, stop
-``/metrics``    dias.Metrics (JSON)     iteration, WRMSE, sources found, robots
+``/metrics``    dias.Metrics (JSON)     iteration, WRMSE, sources found, robots, the cap
+``/status``     dias.Status (JSON)      "finished", once, when the run is over
 ==============  ======================  ==================================================
 
 Everything is in the frame ``map``: metres, z up, the map in the x-y plane.  A frame's
 messages share one log time and go out as ``/scene``, ``/poses``, ``/estimate``,
 ``/truth``, ``/metrics``: the metrics last, so a viewer that has them has the whole frame.
+Iterations are counted as everywhere a person reads them (docs/runtime.md): frame ``t`` of
+the wire is iteration ``t + 1``, the swarm after ``t + 1`` iterations.
 """
 
 from __future__ import annotations
@@ -37,13 +40,14 @@ from swarm.mcaplog import Schema
 FRAME_ID = "map"
 PROTOBUF = "protobuf"
 JSON = "json"
-SCENE, POSES, ESTIMATE, TRUTH, LOG, METRICS = (
+SCENE, POSES, ESTIMATE, TRUTH, LOG, METRICS, STATUS = (
     "/scene",
     "/poses",
     "/estimate",
     "/truth",
     "/log",
     "/metrics",
+    "/status",
 )
 METRICS_SCHEMA = Schema(
     "dias.Metrics",
@@ -58,8 +62,21 @@ METRICS_SCHEMA = Schema(
                 "found": {"type": "integer"},
                 "sources": {"type": "integer"},
                 "robots": {"type": "integer"},
+                "max_iters": {"type": "integer"},
             },
-            "required": ["iteration", "wrmse", "found", "sources", "robots"],
+            "required": ["iteration", "wrmse", "found", "sources", "robots", "max_iters"],
+        }
+    ).encode(),
+)
+STATUS_SCHEMA = Schema(
+    "dias.Status",
+    "jsonschema",
+    json.dumps(
+        {
+            "title": "dias.Status",
+            "type": "object",
+            "properties": {"state": {"enum": ["finished"]}, "iterations": {"type": "integer"}},
+            "required": ["state", "iterations"],
         }
     ).encode(),
 )
@@ -120,11 +137,12 @@ def frame_packets(s: Setting, f: Frame, ns: int) -> list[Packet]:
     poses = [_pose(*r.position, yaw=r.heading) for _, r in sorted(f.robots.items())]
     found = sum(1 for i in range(len(s.scenario.sources)) if i in f.declared)
     metrics = {
-        "iteration": f.t,
+        "iteration": f.t + 1,
         "wrmse": f.wrmse,
         "found": found,
         "sources": len(s.scenario.sources),
         "robots": len(f.robots),
+        "max_iters": s.inputs.max_iters,
     }
     return [
         _packet(SCENE, fm.SceneUpdate(deletions=_deletions(f, stamp), entities=_entities(s, f))),
@@ -132,6 +150,27 @@ def frame_packets(s: Setting, f: Frame, ns: int) -> list[Packet]:
         _packet(ESTIMATE, _grid(s, f.mean, stamp, z=0.0)),
         _packet(TRUTH, _grid(s, s.truth, stamp, z=-0.05)),
         Packet(METRICS, JSON, METRICS_SCHEMA, json.dumps(metrics).encode()),
+    ]
+
+
+def finished_packet(iterations: int) -> Packet:
+    """The run is over after ``iterations`` iterations (a viewer stops waiting for more)."""
+    body = {"state": "finished", "iterations": iterations}
+    return Packet(STATUS, JSON, STATUS_SCHEMA, json.dumps(body).encode())
+
+
+def channels() -> list[Packet]:
+    """One empty packet per channel, so a server can advertise every channel before the
+    first frame (a viewer that subscribes early then misses nothing)."""
+    empty = fm.Timestamp(0, 0)
+    return [
+        _packet(SCENE, fm.SceneUpdate()),
+        _packet(POSES, fm.PosesInFrame(timestamp=empty)),
+        _packet(ESTIMATE, fm.Grid(timestamp=empty)),
+        _packet(TRUTH, fm.Grid(timestamp=empty)),
+        _packet(LOG, fm.Log(timestamp=empty)),
+        Packet(METRICS, JSON, METRICS_SCHEMA, b"{}"),
+        finished_packet(0),
     ]
 
 
@@ -158,7 +197,13 @@ def _entities(s: Setting, f: Frame) -> list[fm.SceneEntity]:
             "map",
             lines=[_line([(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)], (0.6, 0.6, 0.6))],
             texts=[
-                _text((x0 + x1) / 2, y1 + 0.04 * side, f"t = {f.t}", 0.04 * side, (0.9, 0.9, 0.9))
+                _text(
+                    (x0 + x1) / 2,
+                    y1 + 0.04 * side,
+                    f"iteration {f.t + 1}",
+                    0.04 * side,
+                    (0.9, 0.9, 0.9),
+                )
             ],
         ),
         _entity("cells", lines=[_borders(s, f.owner)]),
@@ -175,16 +220,11 @@ def _entities(s: Setting, f: Frame) -> list[fm.SceneEntity]:
     for r, robot in sorted(f.robots.items()):
         rgb = PALETTE[r % len(PALETTE)]
         lines = [_line(robot.trail, rgb, thickness=0.006 * side)]
-        cubes = []
-        if robot.target is not None:
+        if robot.target is not None:  # a thin line to an x: the target, never a square
+            (tx, ty), h = robot.target, 0.015 * side
             lines.append(_line([robot.position, robot.target], rgb, 0.003 * side, segments=True))
-            cubes.append(
-                fm.CubePrimitive(
-                    pose=_pose(*robot.target, z=0.02 * side),
-                    size=fm.Vector3(x=0.02 * side, y=0.02 * side, z=0.02 * side),
-                    color=_color(rgb, 0.8),
-                )
-            )
+            cross = [(tx - h, ty - h), (tx + h, ty + h), (tx - h, ty + h), (tx + h, ty - h)]
+            lines.append(_line(cross, rgb, 0.006 * side, segments=True))
         out.append(
             _entity(
                 f"robot/{r}",
@@ -196,7 +236,6 @@ def _entities(s: Setting, f: Frame) -> list[fm.SceneEntity]:
                     )
                 ],
                 lines=lines,
-                cubes=cubes,
                 texts=[
                     _text(
                         robot.position[0],

@@ -20,12 +20,13 @@ import asyncio
 import contextlib
 import socket
 import threading
+import time
 from importlib import resources
 
 import foxglove
-from foxglove.websocket import ServerListener
+from foxglove.websocket import ChannelView, Client, ServerListener
 
-from dias.view.draw import Packet
+from dias.view.draw import Packet, channels
 
 BACKLOG = 256
 """Messages queued per client before the oldest are dropped: about 40 frames."""
@@ -53,13 +54,19 @@ def view_address(text: str) -> tuple[str, int]:
 
 
 def add_view_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """``--view [HOST:]PORT``, one help text for every command that serves the view."""
+    """``--view [HOST:]PORT`` and ``--no-wait``, one help text for every command that serves
+    the view of a run."""
     p.add_argument(
         "--view",
         type=view_address,
         metavar="[HOST:]PORT",
         help="serve the run live on PORT (host 127.0.0.1 unless given): Foxglove connects "
-        "to ws://HOST:PORT, a browser opens http://HOST:PORT/",
+        "to ws://HOST:PORT, a browser opens http://HOST:PORT/; the run waits for a viewer",
+    )
+    p.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="with --view, start at once instead of waiting for a viewer to subscribe",
     )
 
 
@@ -68,18 +75,36 @@ def page() -> bytes:
     return resources.files("dias.view").joinpath("page.html").read_bytes()
 
 
-class LiveView:
-    """The SDK's server and its front on ``host:port``; :meth:`sink` feeds it packets."""
+SETTLE_S = 0.5
+"""After a viewer's first subscription, how long it has to subscribe to its other channels;
+and at the end, how long the last messages and the close have to reach it."""
 
-    def __init__(
-        self,
-        host: str,
-        port: int,
-        *,
-        name: str = "dias",
-        listener: ServerListener | None = None,
-    ) -> None:
+
+class _Viewers(ServerListener):
+    """Tells when a viewer first subscribes, and whether one is still connected."""
+
+    def __init__(self) -> None:
+        self.subscribed = threading.Event()
+        self.subscriptions: dict[int, int] = {}  # client id -> its channels
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self.subscriptions[client.id] = self.subscriptions.get(client.id, 0) + 1
+        self.subscribed.set()
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        left = self.subscriptions.pop(client.id, 0) - 1
+        if left > 0:
+            self.subscriptions[client.id] = left
+
+
+class LiveView:
+    """The SDK's server and its front on ``host:port``; :meth:`sink` feeds it packets.
+    Every viewer channel is advertised at once, so a viewer can subscribe before the first
+    frame (:meth:`wait_for_viewer`)."""
+
+    def __init__(self, host: str, port: int, *, name: str = "dias") -> None:
         self.context = foxglove.Context()
+        self._viewers = _Viewers()
         try:
             self._server = foxglove.start_server(
                 name=name,
@@ -87,7 +112,7 @@ class LiveView:
                 port=0,
                 context=self.context,
                 message_backlog_size=BACKLOG,
-                server_listener=listener,
+                server_listener=self._viewers,
             )
         except Exception as e:  # the SDK raises its own error types
             raise ViewError(f"cannot start the Foxglove server: {e}") from None
@@ -97,6 +122,17 @@ class LiveView:
             self._server.stop()
             raise ViewError(f"cannot serve the view on {host}:{port}: {e.strerror or e}") from None
         self._channels: dict[str, foxglove.Channel] = {}
+        for p in channels():
+            self.declare(p)
+
+    def wait_for_viewer(self, stop: threading.Event | asyncio.Event | None = None) -> bool:
+        """Block until a viewer has subscribed (and had :data:`SETTLE_S` for its other
+        channels), or ``stop`` is set; returns whether a viewer came."""
+        while not self._viewers.subscribed.wait(0.2):
+            if stop is not None and stop.is_set():
+                return False
+        time.sleep(SETTLE_S)
+        return True
 
     @property
     def url(self) -> str:
@@ -123,8 +159,14 @@ class LiveView:
         self.declare(p).log(p.data, log_time=ns)
 
     def close(self) -> None:
-        self.front.close()
+        """Stop serving.  With a viewer connected, its last messages get :data:`SETTLE_S` to
+        leave, then the SDK closes its connection with a handshake that the front relays;
+        only then does the front drop what is left (closing it first reset the SDK's
+        connections, which the SDK logged as an error)."""
+        if self._viewers.subscriptions:
+            time.sleep(SETTLE_S)
         self._server.stop()
+        self.front.close()
 
 
 class Front:

@@ -21,17 +21,14 @@ import time
 from pathlib import Path
 from types import FrameType
 
-from foxglove.websocket import ChannelView, Client, ServerListener
 from mcap.reader import make_reader
 
 from dias.view.draw import Packet
-from dias.view.live import LiveView, ViewError, view_address
+from dias.view.live import SETTLE_S, LiveView, ViewError, view_address
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 from swarm.mcaplog import Schema
 
 PROG = "dias-view"
-SETTLE_S = 0.3
-"""After the first subscription, how long a viewer has to subscribe to its other channels."""
 MAX_PAUSE_S = 2.0
 """The longest pause played between two messages, whatever the recording says."""
 
@@ -100,16 +97,6 @@ def load(path: Path) -> list[tuple[Packet, int]]:
     return out
 
 
-class FirstSubscriber(ServerListener):
-    """A foxglove-sdk server listener that tells when a viewer first subscribes."""
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-
-    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
-        self.event.set()
-
-
 def play(view: LiveView, packets: list[tuple[Packet, int]], speed: float) -> None:
     """Send ``packets`` with their recorded spacing divided by ``speed`` (0: no spacing); a
     pause longer than :data:`MAX_PAUSE_S` (a recorder started long before the robots, or a
@@ -130,17 +117,14 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 def replay(args: argparse.Namespace) -> str:
     packets = load(args.recording)
     note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
-    listener = FirstSubscriber()
-    view = LiveView(*args.port, name=PROG, listener=listener)
+    view = LiveView(*args.port, name=PROG)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         for packet, _ in packets:  # every channel advertised before anyone connects
             view.declare(packet)
         if not args.no_wait:
             note(f"waiting for a viewer at {view.url} (Foxglove: {view.ws_url})")
-            while not listener.event.wait(0.5):
-                pass
-            time.sleep(SETTLE_S)
+            view.wait_for_viewer()
         span = (packets[-1][1] - packets[0][1]) / 1e9
         while True:
             note(f"playing {len(packets)} messages ({span:.1f} s recorded) at speed {args.speed:g}")

@@ -70,11 +70,21 @@ class Frame:
 
 @dataclass(frozen=True)
 class Event:
-    """A line for the run's log: who, what, how serious."""
+    """A line for the run's log: who, what, how serious; ``kind`` (one of :data:`EVENTS`)
+    and ``robot`` say it for a program (the progress lines of dias.progress)."""
 
     level: str
     name: str
     text: str
+    kind: str = ""
+    robot: int | None = None
+
+
+EVENTS = ("scenario", "start", "declare", "all_found", "lost", "rejoin", "stop")
+
+
+def _event(kind: str, robot: int, text: str, level: str = INFO) -> Event:
+    return Event(level, _name(robot), text, kind, robot)
 
 
 @dataclass(frozen=True)
@@ -109,6 +119,11 @@ class Scene:
     _finished: set[int] = field(default_factory=set, init=False)
     # robots that said every source is found
     _done: set[int] = field(default_factory=set, init=False)
+
+    @property
+    def iterations(self) -> int:
+        """How many iterations the frames so far cover."""
+        return self._next
 
     def wants(self, key: str) -> bool:
         """Whether the message on ``key`` may matter (decode only those)."""
@@ -149,7 +164,7 @@ class Scene:
             self._sources(msg, events)
         elif msg.kind == JOIN:
             self._joins[msg.sender] = msg.t
-            events.append(Event(INFO, _name(msg.sender), f"rejoins at iteration {msg.t}"))
+            events.append(_event("rejoin", msg.sender, f"rejoins at iteration {msg.t + 1}"))
         return True
 
     def _run_event(self, msg: Message, events: list[Event]) -> bool:
@@ -158,20 +173,21 @@ class Scene:
             if self._scenario is not None:
                 return True  # the field repeats it for late joiners
             self._scenario = sc = Scenario.from_dict(info["scenario"], "scenario event")
-            events.append(Event(INFO, "field", f"scenario {sc.name}: {len(sc.sources)} sources"))
+            text = f"scenario {sc.name}: {len(sc.sources)} sources"
+            events.append(Event(INFO, "field", text, "scenario"))
         elif event == "start" and msg.sender != FIELD:
             inputs = RunInputs.from_dict(info)
             self._inputs = self._inputs or inputs
             if not 0 <= msg.sender < self._inputs.n_robots:
                 return False
-            events.append(Event(INFO, _name(msg.sender), f"starts ({inputs.policy})"))
+            events.append(_event("start", msg.sender, f"starts ({inputs.policy})"))
         elif event == "finish" and self._inputs is not None and msg.sender != FIELD:
             if not 0 <= msg.sender < self._inputs.n_robots:
                 return False
             self._finished.add(msg.sender)
             n = info.get("iterations")
             after = f" after {n} iterations" if isinstance(n, int) else ""
-            events.append(Event(INFO, _name(msg.sender), f"stops{after}"))
+            events.append(_event("stop", msg.sender, f"stops{after}"))
         else:
             return False
         if self.setting is None and self._scenario is not None and self._inputs is not None:
@@ -206,12 +222,11 @@ class Scene:
                 self._declared[int(i)] = (msg.t, msg.sender, (float(p[0]), float(p[1])))
             if prev is None:
                 where = f"({p[0]:.2f}, {p[1]:.2f})"
-                events.append(
-                    Event(INFO, _name(msg.sender), f"declares source {i} at {where}, t={msg.t}")
-                )
+                text = f"declares source {i} at {where} in iteration {msg.t + 1}"
+                events.append(_event("declare", msg.sender, text))
         if msg.body.get("done") and msg.sender not in self._done:
             self._done.add(msg.sender)
-            events.append(Event(INFO, _name(msg.sender), "sees every source found"))
+            events.append(_event("all_found", msg.sender, "sees every source found"))
 
     def _expected(self, t: int) -> set[int]:
         n = self.setting.inputs.n_robots if self.setting else 0
@@ -233,7 +248,7 @@ class Scene:
                 frame = self._frame(self._next, at)
                 frames.append(frame)
                 events.extend(
-                    Event(WARNING, _name(r), f"lost: no estimate for iteration {frame.t}")
+                    _event("lost", r, f"lost: no estimate for iteration {frame.t + 1}", WARNING)
                     for r in frame.lost
                 )
             self._next += 1

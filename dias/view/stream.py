@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from dias.view.draw import Packet, event_packet, frame_packets
+from dias.view.draw import Packet, event_packet, finished_packet, frame_packets
 from dias.view.scene import Event, Frame, Scene
 from swarm.codec import decode
 from swarm.mcaplog import McapLog
@@ -18,6 +18,8 @@ from swarm.messages import InvalidMessage, Message
 
 Sink = Callable[[Packet, int], None]
 """Takes one packet and its log time (ns)."""
+Observer = Callable[[Scene, list[Frame], list[Event]], None]
+"""Sees the frames and events each message completed (dias.progress.SceneProgress)."""
 
 
 def recording_sink(log: McapLog) -> Sink:
@@ -28,10 +30,17 @@ def recording_sink(log: McapLog) -> Sink:
 class Stream:
     """Scene, drawing and sinks of one run (``clock`` stamps what it sends, in ns)."""
 
-    def __init__(self, run: str, sinks: list[Sink], clock: Callable[[], int]) -> None:
+    def __init__(
+        self,
+        run: str,
+        sinks: list[Sink],
+        clock: Callable[[], int],
+        observers: list[Observer] | None = None,
+    ) -> None:
         self.scene = Scene(run)
         self.sinks = sinks
         self.clock = clock
+        self.observers = observers or []
         self.frames = 0
 
     def message(self, key: str, msg: Message) -> None:
@@ -50,12 +59,18 @@ class Stream:
         self.message(key, msg)
 
     def close(self) -> None:
-        """Send the frames still waiting for robots (the run is over)."""
+        """Send the frames still waiting for robots, then that the run is over."""
         self._send(*self.scene.close())
+        if self.scene.setting is not None:
+            ns = self.clock()
+            for sink in self.sinks:
+                sink(finished_packet(self.scene.iterations), ns)
 
     def _send(self, frames: list[Frame], events: list[Event]) -> None:
         if not (frames or events):
             return
+        for observe in self.observers:
+            observe(self.scene, frames, events)
         ns = self.clock()
         packets = [event_packet(e, ns) for e in events]
         setting = self.scene.setting
