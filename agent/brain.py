@@ -1,7 +1,7 @@
 """One robot's brain: Algorithm 1 of the paper, driven over a Transport.
 
 The brain is the only place where a robot's decisions are made, and it talks
-to its peers and to the field only through :class:`swarm.transport.Transport`
+to its peers and to the field only through :class:`swarm.link.transport.Transport`
 messages.  The in-process swarm and the per-process Zenoh agent both run this
 class unchanged; given the same messages it computes the same bits.
 
@@ -24,11 +24,11 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import Mapping
-from types import MappingProxyType
 
 import numpy as np
 
 from agent import policy as contract
+from agent.consensus import average_consensus
 from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
 from agent.estimate.acquisition import nothing_left
@@ -36,12 +36,23 @@ from agent.estimate.grid import Grid
 from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
 from agent.policy import Decision, Model, Policy
+from agent.robot_view import BrainView
 from agent.samples import SampleSet
 from agent.settings import Settings
-from swarm.consensus import average_consensus
-from swarm.geometry import Bounds
-from swarm.messages import Message, pack_array, pack_mask
-from swarm.transport import Transport
+from swarm.link.transport import Transport
+from swarm.wire.geometry import Bounds
+from swarm.wire.messages import (
+    DETECT,
+    ESTIMATE,
+    MEASURE,
+    SAMPLES,
+    SOURCES,
+    STATE,
+    STATUS,
+    Message,
+    pack_array,
+    pack_mask,
+)
 
 
 class FieldUnavailable(RuntimeError):
@@ -103,7 +114,7 @@ class Brain:
         self._members: frozenset[int] = frozenset()  # who took part in the last iteration
         self._all_done = False
         self.over = False  # the run ended: every source found, or the swarm agreed to stop
-        self.view = _View(self)
+        self.view = BrainView(self)
         policy.attach(self.view)
 
     @property
@@ -160,14 +171,14 @@ class Brain:
         return reply.body
 
     async def take_sample(self, t: int) -> float:
-        body = await self._ask_field("measure", t, {"position": tuple(self.position)})
+        body = await self._ask_field(MEASURE, t, {"position": tuple(self.position)})
         return float(body["value"])
 
     async def update_voronoi(self, t: int) -> None:
         """Exchange positions with every live peer and recompute the cell."""
         await self.transport.publish(
             Message(
-                "state",
+                STATE,
                 self.id,
                 t,
                 body={
@@ -181,7 +192,7 @@ class Brain:
         for j in members - self._members:  # a peer back from a restart has lost ours
             self.samples.sent.pop(j, None)
         self._members = members
-        got = await self.transport.collect("state", t, 0, members, self.settings.timeout)
+        got = await self.transport.collect(STATE, t, 0, members, self.settings.timeout)
         with self.clock:
             self.positions = {self.id: self.position}
             self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
@@ -231,7 +242,7 @@ class Brain:
             idx = outgoing[j]
             await self.transport.publish(
                 Message(
-                    "samples",
+                    SAMPLES,
                     self.id,
                     t,
                     to=j,
@@ -241,7 +252,7 @@ class Brain:
                     },
                 )
             )
-        got = await self.transport.collect("samples", t, 0, peers, self.settings.timeout)
+        got = await self.transport.collect(SAMPLES, t, 0, peers, self.settings.timeout)
         with self.clock:
             for msg in got.values():
                 body = msg.body
@@ -304,7 +315,7 @@ class Brain:
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
         if self.settings.found_rule == "paper" or decision.mode == contract.DECLARING_MODE:
-            body = await self._ask_field("detect", t, {"position": tuple(self.position)})
+            body = await self._ask_field(DETECT, t, {"position": tuple(self.position)})
             if body["id"] is not None:
                 self.known.setdefault(int(body["id"]), tuple(body["position"]))
         ids = sorted(self.known)
@@ -312,9 +323,9 @@ class Brain:
         if self.settings.stop == "self":
             with self.clock:
                 body["done"] = self.nothing_left()
-        await self.transport.publish(Message("sources", self.id, t, body=body))
+        await self.transport.publish(Message(SOURCES, self.id, t, body=body))
         peers = set(self.positions) - {self.id}
-        got = await self.transport.collect("sources", t, 0, peers, self.settings.timeout)
+        got = await self.transport.collect(SOURCES, t, 0, peers, self.settings.timeout)
         for msg in got.values():
             for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
                 self.known.setdefault(int(i), tuple(p))
@@ -352,7 +363,7 @@ class Brain:
         }
         if averaged is not None:
             body["consensus"] = pack_array(averaged)
-        await self.transport.publish(Message("estimate", self.id, t, body=body))
+        await self.transport.publish(Message(ESTIMATE, self.id, t, body=body))
 
     async def finished(self, t: int) -> bool:
         """With ``stop=self``, whether the swarm agreed that nothing is left.  Otherwise ask
@@ -364,35 +375,9 @@ class Brain:
         asked = (sorted(self.known), self.transport.members(t))
         if asked == self._asked_status:
             return False
-        body = await self._ask_field("status", t, {"known": asked[0]})
+        body = await self._ask_field(STATUS, t, {"known": asked[0]})
         self._asked_status = asked
         return bool(body["all_found"])
-
-
-class _View:
-    """The read-only :class:`~agent.policy.RobotView` a brain hands its policy."""
-
-    __slots__ = ("_b",)
-
-    def __init__(self, brain: Brain) -> None:
-        self._b = brain
-
-    id = property(lambda self: self._b.id)
-    seed = property(lambda self: self._b.seed)
-    settings = property(lambda self: self._b.settings)
-    grid = property(lambda self: self._b.grid)
-    dynamics = property(lambda self: self._b.dynamics)
-    position = property(lambda self: self._b.position)
-    state = property(lambda self: self._b.state.copy())
-    positions = property(lambda self: MappingProxyType(self._b.positions))
-    cell = property(lambda self: self._b.cell)
-    mean = property(lambda self: self._b.mean)
-    std = property(lambda self: self._b.std)
-    model = property(lambda self: self._b.model)
-    X = property(lambda self: self._b.samples.X)
-    seen = property(lambda self: self._b.seen())
-    y = property(lambda self: self._b.samples.y)
-    known = property(lambda self: MappingProxyType(self._b.known))
 
 
 __all__ = ["Brain", "FieldUnavailable"]

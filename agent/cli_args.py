@@ -19,7 +19,7 @@ from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, STOPS, Settings
 from fieldsim.cli_args import UsageError
 from fieldsim.paper import paper_trial
 from fieldsim.scenario import Scenario
-from swarm.loss import LossModel
+from swarm.link.loss import LossModel
 
 Assignments = list[tuple[str, str]]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, get_args
 
 import numpy as np
 
@@ -26,9 +26,10 @@ from agent.control.mpc import MpcSettings
 from agent.estimate.gp import GPSettings
 from agent.estimate.grid import Grid
 from agent.settings import Settings
-from swarm.messages import MODES, Mode
+from swarm.wire.messages import MODES, Mode
 
-SHARING = ("cell", "all")
+Sharing = Literal["cell", "all"]
+SHARING = get_args(Sharing)
 """``cell``: own samples go to the peer whose Voronoi cell holds them (DIAS);
 ``all``: every sample goes to every peer (the centralised baselines)."""
 
@@ -216,7 +217,7 @@ class Policy(Protocol):
     """A robot's decision rule, driven once per iteration by :class:`agent.brain.Brain`."""
 
     name: str
-    share_samples: Literal["cell", "all"]
+    share_samples: Sharing
     model: ModelFactory
     mpc: MpcSettings
 

@@ -3,7 +3,7 @@
 The robot runs the same :class:`~agent.brain.Brain` as the in-process swarm;
 only its transport differs: ``--transport NAME`` (default ``zenoh``) names a
 backend of :mod:`swarm.transports`, which adds its own options to the command
-line and opens the robot's :class:`~swarm.transport.Transport`.  The process
+line and opens the robot's :class:`~swarm.link.transport.Transport`.  The process
 joins the swarm (``async with``), waits until every robot and the field are
 alive, then runs in lockstep with a deadline on every phase, so a dead peer or
 a dead field is noticed, never waited for forever.  It sees only the
@@ -43,7 +43,7 @@ from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments,
 from fieldsim.scenario import ScenarioError
 from swarm import transports
 from swarm.cliutil import RunFailed, number, run_tool
-from swarm.transport import RobotSpec, SwarmIncomplete, TransportSetupError
+from swarm.link.transport import RobotSpec, SwarmIncomplete, TransportSetupError
 
 PROG = "dias-agent"
 

@@ -6,7 +6,7 @@ messages in the middle of an iteration it never started.  Instead it
 1. asks the field where it is (``locate``: where it last sensed, as a real robot's
    localisation would tell it) and how far the swarm has got (iteration t);
 2. announces ``join`` for iteration T = t + :data:`JOIN_LEAD`, which each peer counts it
-   in from (:meth:`swarm.endpoint.Endpoint.members`): nobody waits for it before T;
+   in from (:meth:`swarm.link.endpoint.Endpoint.members`): nobody waits for it before T;
 3. waits for its peers' state messages of T - 1, so that it starts T in step with them.
 
 From T on it is an ordinary member: it takes a Voronoi cell, its peers hand it their
@@ -17,9 +17,9 @@ What its earlier life had gathered alone is gone with it.
 from __future__ import annotations
 
 from agent.brain import FieldUnavailable
-from swarm.geometry import Point
-from swarm.messages import JOIN, LOCATE, STATE, Message
-from swarm.transport import SwarmIncomplete, Transport
+from swarm.link.transport import SwarmIncomplete, Transport
+from swarm.wire.geometry import Point
+from swarm.wire.messages import JOIN, LOCATE, STATE, Message
 
 JOIN_LEAD = 5
 """Iterations between the swarm's latest one and the one a robot joins at: its join message

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from agent.settings import Settings
-from swarm.loss import LossModel
-from swarm.messages import Message, run_event
-from swarm.transport import TransportStats
+from swarm.link.loss import LossModel
+from swarm.link.transport import TransportStats
+from swarm.wire.messages import Message, run_event
 
 
 @dataclass(frozen=True)

@@ -16,21 +16,24 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal, get_args
 
+from agent.consensus import WEIGHTINGS, Weighting
 from agent.estimate.gp import GPSettings
 from agent.params import described, meaning, non_negative, one_of, parse_value, positive, whole
-from swarm.consensus import WEIGHTINGS
 
 DEFAULT_MAX_ITERS = 1000
 MAX_CONSENSUS_ROUNDS = 256
 """Gossip rounds per phase; a phase uses rounds r = 1..t_c, and the wire allows r <= 1023
-(swarm.messages.MAX_ROUND) for the phases of one iteration together."""
+(swarm.wire.messages.MAX_ROUND) for the phases of one iteration together."""
 """The authors' iteration cap."""
 
-FOUND_RULES = ("authors", "paper")
-STOPS = ("supervisor", "self")
-NEIGHBOURS = ("cells", "delaunay")
+FoundRule = Literal["authors", "paper"]
+Stop = Literal["supervisor", "self"]
+Neighbours = Literal["cells", "delaunay"]
+FOUND_RULES = get_args(FoundRule)
+STOPS = get_args(Stop)
+NEIGHBOURS = get_args(Neighbours)
 
 
 @dataclass(frozen=True)
@@ -55,11 +58,11 @@ class Settings:
     }
 
     consensus_rounds: int = 5
-    consensus_weights: str = "metropolis"  # or "equal", the authors' plain mean
-    neighbours: str = "cells"  # cells touching on the grid, or "delaunay" (the authors')
+    consensus_weights: Weighting = "metropolis"  # or "equal", the authors' plain mean
+    neighbours: Neighbours = "cells"  # cells touching on the grid, or "delaunay" (the authors')
     grid_size: int = 50
     gp: GPSettings = field(default_factory=GPSettings)
-    found_rule: str = "authors"
+    found_rule: FoundRule = "authors"
     found_radius: float | None = None  # d; None: the scenario's
     timeout: float = 5.0  # how long a robot waits for a peer in one phase, seconds
     # how long it waits for a neighbour's gossip in one round (None: ``timeout``); over
@@ -71,7 +74,7 @@ class Settings:
     # sample and the UCB of the residual (the mean minus what the declared sources
     # explain) is below ``stop_level``; a DIAS robot then covers what is left unseen of
     # its cell, once at most ``stop_endgame`` of it is (before, ergodic sensing covers more)
-    stop: str = "supervisor"
+    stop: Stop = "supervisor"
     stop_beta: float = 2.0
     stop_level: float = 0.1
     stop_radius: float = 0.5

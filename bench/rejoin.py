@@ -29,8 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from swarm.net.watch import wait_for_iteration
 from swarm.ports import free_port
-from swarm.watch import wait_for_iteration
 
 ROOT = Path(__file__).resolve().parent.parent
 KILLED = 1

@@ -34,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.codec import decode
-from swarm.mcaplog import read_mcap
+from dias.mcaplog import read_mcap
 from swarm.ports import free_port
+from swarm.wire.codec import decode
 
 ROOT = Path(__file__).resolve().parent.parent
 

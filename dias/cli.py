@@ -26,6 +26,7 @@ from agent.cli_args import (
 )
 from agent.policy import DECLARING_MODE, PolicyError
 from agent.settings import Settings
+from dias.mcaplog import LogClock, McapLog
 from dias.outcome import outcome
 from dias.progress import ProgressBar
 from dias.result import write_outputs
@@ -34,11 +35,10 @@ from dias.view.live import LiveView, ViewError, add_view_argument
 from dias.view.stream import Sink, Stream, recording_sink
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
-from swarm import keys
 from swarm.cliutil import RunFailed, make_out_dir, number, run_tool, runs_dir
-from swarm.loss import LossModel
-from swarm.mcaplog import LogClock, McapLog
-from swarm.messages import SOURCES, Message
+from swarm.link.loss import LossModel
+from swarm.wire import keys
+from swarm.wire.messages import SOURCES, Message
 
 PROG = "dias-sim"
 

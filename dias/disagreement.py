@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm.messages import CONSENSUS, ESTIMATE, InvalidMessage, Message, unpack_array
+from swarm.wire.messages import CONSENSUS, ESTIMATE, InvalidMessage, Message, unpack_array
 
 PARTS = ("c_k", "I_k")
 """The halves of DIAS's gossiped vector, in order."""

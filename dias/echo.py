@@ -4,7 +4,7 @@ Live (``--run NAME --connect EP``), it subscribes to ``dias/<run>/**`` and print
 message as it flies; a secure run admits it as the run's supervisor, given the run's
 certificates (``--certs DIR``).  From a recording (``dias-echo FILE.mcap``) it prints the
 raw msgpack channels in log-time order.  Either way a line is the message as a receiver
-decodes it (``swarm.codec``): ``{"key", "kind", "from", "t", "r", "to", "body"}``, float64
+decodes it (``swarm.wire.codec``): ``{"key", "kind", "from", "t", "r", "to", "body"}``, float64
 arrays as lists of numbers, other bytes as hex, a JSON ``info`` as JSON.  A payload that
 does not decode is a line ``{"key", "error"}``, so nothing is hidden.  ``--robot``,
 ``--kind`` and ``--iteration`` keep only what matches.
@@ -22,12 +22,13 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from swarm import keys, zsession
+from dias.mcaplog import MSGPACK, McapError, read_mcap
 from swarm.cliutil import OneLineParser, UsageError, one_line, run_tool
-from swarm.codec import decode
-from swarm.mcaplog import MSGPACK, McapError, read_mcap
-from swarm.messages import SCHEMAS, InvalidMessage, unpack_array
-from swarm.transport import TransportSetupError
+from swarm.link.transport import TransportSetupError
+from swarm.net import zsession
+from swarm.wire import keys
+from swarm.wire.codec import decode
+from swarm.wire.messages import SCHEMAS, InvalidMessage, unpack_array
 
 PROG = "dias-echo"
 

@@ -18,16 +18,18 @@ import numpy as np
 from agent.estimate.grid import Grid
 from dias.disagreement import ConsensusLog
 from fieldsim.scenario import Scenario
-from swarm.messages import (
+from swarm.link.transport import TransportStats
+from swarm.wire.messages import (
+    ESTIMATE,
     JOIN,
     RUN,
+    SOURCES,
     InvalidMessage,
     Message,
     run_event_info,
     unpack_array,
     unpack_mask,
 )
-from swarm.transport import TransportStats
 
 
 def wrmse(mean: np.ndarray, truth: np.ndarray) -> float:
@@ -88,9 +90,9 @@ class RunLog:
 
     def __call__(self, msg: Message) -> None:
         self.consensus(msg)
-        if msg.kind == "estimate":
+        if msg.kind == ESTIMATE:
             self.estimates[msg.t][msg.sender] = Estimate.of(msg, self.grid)
-        elif msg.kind == "sources":
+        elif msg.kind == SOURCES:
             for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
                 prev = self.declared.get(int(i))
                 if prev is None or (msg.t, msg.sender) < prev[:2]:
@@ -177,7 +179,7 @@ class RunLog:
 
 
 def _counters(stats: dict) -> dict[str, int]:
-    """A robot's reported transport counters (swarm.transport.TransportStats), only the known
+    """A robot's reported transport counters (swarm.link.transport.TransportStats), only the known
     names and only non-negative ints, so a hostile report cannot bloat a result."""
     return {
         k: v

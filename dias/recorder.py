@@ -7,7 +7,7 @@ file afterwards.  Beside these raw channels it writes the viewer's channels in F
 schemas (dias.view.stream), so Foxglove shows the run, and with ``--view PORT`` it serves
 them live (dias.view.live).
 
-Zenoh's callbacks only copy the bytes and hand them to the event loop (swarm.zsession); the
+Zenoh's callbacks only copy the bytes and hand them to the event loop (swarm.net.zsession); the
 file is written from the loop.  On SIGINT or SIGTERM (a background job of a script ignores
 SIGINT, so SIGTERM is the one that matters) the session is closed first, what it delivered
 until then is written, and the file is finished, so nothing received is lost.
@@ -27,14 +27,15 @@ from pathlib import Path
 
 import zenoh
 
+from dias.mcaplog import JSON, MSGPACK, LogClock, McapLog
 from dias.progress import SceneProgress
 from dias.view.live import LiveView, ViewError, add_view_argument
 from dias.view.stream import Observer, Sink, Stream, recording_sink
-from swarm import keys, pki, zsession
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
-from swarm.mcaplog import JSON, MSGPACK, LogClock, McapLog
-from swarm.messages import MAX_MESSAGE_BYTES
-from swarm.transport import TransportStats
+from swarm.link.transport import TransportStats
+from swarm.net import pki, zsession
+from swarm.wire import keys
+from swarm.wire.messages import MAX_MESSAGE_BYTES
 
 PROG = "dias-recorder"
 FLUSH_S = 1.0

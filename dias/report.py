@@ -24,15 +24,15 @@ from typing import Any
 from agent.estimate.grid import Grid
 from agent.runinfo import RunInputs
 from dias.cli import summary
+from dias.mcaplog import MSGPACK, McapError, read_mcap
 from dias.metrics import RunLog
 from dias.result import assemble_result, write_outputs
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
-from swarm import keys
 from swarm.cliutil import OneLineParser, make_out_dir, run_tool
-from swarm.codec import decode
-from swarm.mcaplog import MSGPACK, McapError, read_mcap
-from swarm.messages import (
+from swarm.wire import keys
+from swarm.wire.codec import decode
+from swarm.wire.messages import (
     ESTIMATE,
     FIELD,
     RUN,

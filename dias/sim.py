@@ -24,18 +24,18 @@ from agent.policy import Policy
 from agent.rejoin import JOIN_LEAD, rejoin
 from agent.runinfo import RunInputs, finish_event, start_event
 from agent.settings import DEFAULT_MAX_ITERS, Settings
+from dias.mcaplog import LogClock, McapLog
 from dias.metrics import RunLog
 from dias.result import assemble_result
 from fieldsim.scenario import Scenario
 from fieldsim.service import FieldService, scenario_event
-from swarm import keys
-from swarm.codec import encode
-from swarm.geometry import Point
-from swarm.loss import LossModel
-from swarm.mcaplog import LogClock, McapLog
-from swarm.memory import MemoryBus, MemoryTransport
-from swarm.messages import STATE, Message
-from swarm.transport import SwarmIncomplete
+from swarm.link.loss import LossModel
+from swarm.link.memory import MemoryBus, MemoryTransport
+from swarm.link.transport import SwarmIncomplete
+from swarm.wire import keys
+from swarm.wire.codec import encode
+from swarm.wire.geometry import Point
+from swarm.wire.messages import ESTIMATE, STATE, Message
 
 
 def effective_scenario(scenario: Scenario, settings: Settings) -> Scenario:
@@ -90,7 +90,7 @@ async def run_swarm(
     if on_iteration is not None:
 
         def progress(msg: Message) -> None:
-            if msg.kind == "estimate" and msg.sender == 0:
+            if msg.kind == ESTIMATE and msg.sender == 0:
                 on_iteration(msg.t)
 
         bus.observe(progress)

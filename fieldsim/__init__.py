@@ -2,8 +2,12 @@
 
 The chemical field (its models in ``fieldsim.models``: the paper's Gaussian
 densities by default), keyed measurement noise, source detection and scenarios
-(the paper's sets, our hard ones and seeded random ones). It depends only on numpy
-and the standard library so every other package can trust it as the reference.
+(the paper's sets, our hard ones and seeded random ones).  The field, its noise and the
+detector use numpy and the standard library only, so every other package can trust them
+as the reference; scenarios take their map geometry from ``swarm.wire``.  The
+``dias-fieldsim`` server (``fieldsim.service`` for the logic, ``fieldsim.zserver`` for
+Zenoh) serves the field to robots over messages, so it imports ``swarm``; nothing here
+imports ``agent`` or ``dias``.
 """
 
 from fieldsim.detector import detect

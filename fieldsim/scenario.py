@@ -29,7 +29,7 @@ from typing import Any
 import fieldsim.models as models
 from fieldsim.checks import Invalid, check_keys, number, pair
 from fieldsim.models import Field, FieldModel, Positioned
-from swarm.geometry import Bounds, Point, on_map
+from swarm.wire.geometry import Bounds, Point, on_map
 
 __all__ = ["Scenario", "ScenarioError"]
 

@@ -31,8 +31,8 @@ import math
 
 from fieldsim.scenario import Scenario
 from fieldsim.truth import GroundTruth
-from swarm.geometry import Point
-from swarm.messages import DETECT, FIELD, LOCATE, MEASURE, STATUS, Message, run_event
+from swarm.wire.geometry import Point
+from swarm.wire.messages import DETECT, FIELD, LOCATE, MEASURE, STATUS, Message, run_event
 
 MAX_STEP = 0.25
 """Default speed bound: a robot moves at most this fraction of the map's larger side per
@@ -148,10 +148,10 @@ class FieldService:
             self.refused += 1
             return None
         body = msg.body
-        if msg.kind == "measure":
+        if msg.kind == MEASURE:
             value = self.truth.measure(body["position"], msg.sender, msg.t)
             reply: dict = {"value": value}
-        elif msg.kind == "detect":
+        elif msg.kind == DETECT:
             found = self.truth.detect(body["position"])
             if found is not None:
                 self.issued.add(found[0])
@@ -160,7 +160,7 @@ class FieldService:
                 if found is None
                 else {"id": found[0], "position": found[1]}
             )
-        elif msg.kind == "status":
+        elif msg.kind == STATUS:
             reply = {"all_found": self.truth.all_found(sorted(self.issued))}
         elif msg.kind == LOCATE:
             reply = {

@@ -35,11 +35,9 @@ from fieldsim.cli_args import (
 )
 from fieldsim.scenario import ScenarioError, fingerprint, load_json
 from fieldsim.service import MAX_STEP, FieldService, scenario_event
-from swarm import keys, pki
 from swarm.cliutil import UsageError, one_line, run_tool
-from swarm.codec import decode, encode
-from swarm.messages import REQUEST_KINDS, SIZE_CAPS, InvalidMessage
-from swarm.zsession import (
+from swarm.net import pki
+from swarm.net.zsession import (
     ENCODING,
     ZenohSetupError,
     add_zenoh_arguments,
@@ -49,6 +47,9 @@ from swarm.zsession import (
     open_session,
     warn_if_insecure,
 )
+from swarm.wire import keys
+from swarm.wire.codec import decode, encode
+from swarm.wire.messages import REQUEST_KINDS, SIZE_CAPS, InvalidMessage
 
 PROG = "dias-fieldsim"
 SAVE_EVERY_S = 0.25

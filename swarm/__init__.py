@@ -1,49 +1,21 @@
-"""Wire layer of the swarm: messages, codec, loss model, transports and gossip consensus.
+"""The swarm's plumbing, which knows nothing of DIAS: how robots' messages look, travel and
+arrive, and how Zenoh carries them securely.
 
-Knows nothing of the DIAS algorithm; agent/ builds on it, and the memory and Zenoh transports
-implement the same :class:`~swarm.transport.Transport` interface.
+Sub-packages, each importing only those before it (tests/test_system/test_architecture.py):
+
+``swarm.wire``
+    the wire format: messages and their validation, the msgpack codec, key expressions,
+    map geometry;
+``swarm.link``
+    the receive path and the Transport seam: the interface and its counters, the seeded
+    loss model, the endpoint that checks every received message, the bounded inbox, and
+    the in-process (memory) transport;
+``swarm.net``
+    Zenoh and its security: sessions, access rules, the PKI and ``dias-certs``, and a
+    watcher for scripts;
+``swarm.transports``
+    the transports chosen by name (``--transport``), one file each: ``zenoh``.
+
+Beside them, ``swarm.cliutil`` (one-line errors and exit codes for every command) and
+``swarm.ports`` (free loopback ports for the launch scripts) serve every layer.
 """
-
-from swarm.codec import decode, encode
-from swarm.consensus import average_consensus, metropolis_weights
-from swarm.inbox import Inbox
-from swarm.loss import LossModel
-from swarm.memory import MemoryBus, MemoryTransport
-from swarm.messages import (
-    FIELD,
-    SCHEMA_VERSION,
-    SCHEMAS,
-    FieldSpec,
-    InvalidMessage,
-    Message,
-    pack_array,
-    pack_mask,
-    unpack_array,
-    unpack_mask,
-    validate,
-)
-from swarm.transport import Transport, TransportStats
-
-__all__ = [
-    "FIELD",
-    "SCHEMAS",
-    "SCHEMA_VERSION",
-    "FieldSpec",
-    "Inbox",
-    "InvalidMessage",
-    "LossModel",
-    "MemoryBus",
-    "MemoryTransport",
-    "Message",
-    "Transport",
-    "TransportStats",
-    "average_consensus",
-    "decode",
-    "encode",
-    "metropolis_weights",
-    "pack_array",
-    "pack_mask",
-    "unpack_array",
-    "unpack_mask",
-    "validate",
-]

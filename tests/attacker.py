@@ -1,4 +1,4 @@
-"""A hostile peer for tests/test_attacks.py: every attack of issue 10, at once, for a while.
+"""A hostile peer for tests/test_system/test_attacks.py: every attack of issue 10 at once.
 
 ``python tests/attacker.py --run R --connect EP [--certs DIR --identity robot-1]
 --duration S --report FILE`` joins run R (with the certificate of ``--identity`` from
@@ -40,10 +40,11 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from swarm import keys, pki, zsecurity
-from swarm.codec import decode, encode, pack_validated
-from swarm.mcaplog import read_mcap
-from swarm.messages import InvalidMessage, Message, pack_array, run_event
+from dias.mcaplog import read_mcap
+from swarm.net import pki, zsecurity
+from swarm.wire import keys
+from swarm.wire.codec import decode, encode, pack_validated
+from swarm.wire.messages import InvalidMessage, Message, pack_array, run_event
 
 
 def _config(args: argparse.Namespace) -> zenoh.Config:

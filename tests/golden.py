@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from paths import ROOT, TESTS
 
-ROOT = Path(__file__).resolve().parents[1]
-DIR = ROOT / "tests" / "golden"
+DIR = TESTS / "golden"
 TOLERANCE_M = 1e-3
 """1 mm: far below what a robot can localise, and 250 times the drift measured between two
 CPUs on the 37-iteration DIAS run (4.0e-6 m, an AMD EPYC against the machine it was made

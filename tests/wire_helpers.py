@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from swarm.messages import Message
+from swarm.wire.messages import Message
 
 BOUNDS = ((0.0, 10.0), (0.0, 5.0))
 

@@ -8,7 +8,7 @@ import time
 
 import zenoh
 
-from swarm.zsession import make_config
+from swarm.net.zsession import make_config
 
 
 def wait_for_token(seed: str, run: str, who: int | str, seconds: float = 30) -> None:

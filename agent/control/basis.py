@@ -11,11 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Literal, get_args
 
 import numpy as np
 
-WEIGHTS = ("paper", "authors")
+Weights = Literal["paper", "authors"]
 """The metric weights lambda_k: the paper's Sobolev weights or the authors' exponential."""
+WEIGHTS = get_args(Weights)
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,7 @@ class CosineBasis:
         nonzero = (self.k > 0).sum(axis=1)
         return np.sqrt(self.lengths[0] * self.lengths[1]) * np.array([1.0, 2**-0.5, 0.5])[nonzero]
 
-    def weights(self, kind: str = "paper") -> np.ndarray:
+    def weights(self, kind: Weights = "paper") -> np.ndarray:
         """Metric weights lambda_k for coefficients taken in this basis.
 
         ``paper``: the Sobolev weights (1 + |k|^2)^(-3/2) of the paper.

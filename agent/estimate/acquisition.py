@@ -7,23 +7,27 @@ and GreedyBO) by the standard deviation, so the spread is a choice.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import numpy as np
 from scipy.spatial import cKDTree
 
-SPREADS = ("std", "var")
+Spread = Literal["std", "var"]
+"""sigma (``std``) or sigma^2 (``var``): the spread that scales beta."""
+SPREADS = get_args(Spread)
 
 
-def spread(std: np.ndarray | float, kind: str) -> np.ndarray | float:
+def spread(std: np.ndarray | float, kind: Spread) -> np.ndarray | float:
     """sigma (``std``) or sigma^2 (``var``)."""
     return std if kind == "std" else np.square(std)
 
 
-def ucb(mean: np.ndarray, std: np.ndarray, beta: float, kind: str = "std") -> np.ndarray:
+def ucb(mean: np.ndarray, std: np.ndarray, beta: float, kind: Spread = "std") -> np.ndarray:
     """Upper confidence bound mu + beta * spread."""
     return mean + beta * spread(std, kind)
 
 
-def lcb(mean: np.ndarray, std: np.ndarray, beta: float, kind: str = "std") -> np.ndarray:
+def lcb(mean: np.ndarray, std: np.ndarray, beta: float, kind: Spread = "std") -> np.ndarray:
     """Lower confidence bound mu - beta * spread."""
     return mean - beta * spread(std, kind)
 

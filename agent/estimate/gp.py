@@ -24,7 +24,7 @@ How it stays correct while being fast:
   with 2500 right-hand sides.
 
 The predictions agree with scikit-learn's ``GaussianProcessRegressor`` at the
-same hyperparameters to round-off; ``tests/test_gp.py`` checks that.
+same hyperparameters to round-off; ``tests/test_agent/test_gp.py`` checks that.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ class GaussianProcess:
 
         This is scikit-learn's ``log_marginal_likelihood`` specialised to the
         kernel ``C * RBF + White`` (theta = log of constant, length scale and
-        noise), reusing the pairwise distances of the fit; ``tests/test_gp.py``
+        noise), reusing the pairwise distances of the fit; ``tests/test_agent/test_gp.py``
         checks value and gradient against scikit-learn's own.
         """
         c, ell, s = np.exp(theta)

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from swarm.geometry import Bounds
+from swarm.wire.geometry import Bounds
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ instead of O(n^3)), and so does ``V = L^-1 k(X, grid)``, which gives the grid
 mean and variance without evaluating the 2500 x n kernel again.  Any other
 data set (a reordering after a lost message, a different robot) is factorised
 from scratch; either way the numbers are those of the exact GP, which
-``tests/test_untrained_gp.py`` checks against scikit-learn's regressor.
+``tests/test_agent/test_untrained_gp.py`` checks against scikit-learn's regressor.
 """
 
 from __future__ import annotations

@@ -37,7 +37,9 @@ if TYPE_CHECKING:
 def _oracle(scenario: Scenario | None = None) -> OraclePolicy:
     if scenario is None:
         raise ValueError("the oracle needs the scenario (in-process only)")
-    return OraclePolicy([s.position for s in scenario.sources], scenario.robot_starts)
+    return OraclePolicy(
+        sources=[s.position for s in scenario.sources], starts=scenario.robot_starts
+    )
 
 
 ENTRY_POINT_GROUP = "dias.policies"

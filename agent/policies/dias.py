@@ -27,14 +27,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 
-from agent.control.basis import WEIGHTS, CosineBasis, density_coefficients
+from agent.control.basis import WEIGHTS, CosineBasis, Weights, density_coefficients
 from agent.control.ergodic import ErgodicController, ErgodicSettings
 from agent.control.mpc import MpcSettings
-from agent.estimate.acquisition import SPREADS, beyond, gaps, lcb, spread, ucb
+from agent.estimate.acquisition import SPREADS, Spread, beyond, gaps, lcb, spread, ucb
 from agent.estimate.gp import GaussianProcess
 from agent.estimate.grid import Grid
 from agent.estimate.known_sources import known_positions, residual
@@ -89,8 +89,9 @@ class DiasPolicy:
 
     def __init__(
         self,
+        *,
         beta: float = 2.0,
-        lcb_spread: str = "std",
+        lcb_spread: Spread = "std",
         tau0: float = 0.15,
         tau_decay: float = 0.002,
         warmup: int = 5,
@@ -99,16 +100,16 @@ class DiasPolicy:
         stuck_count: int = 3,
         stuck_radius: float = 0.1,
         alpha: float = 2.0,
-        eid_spread: str = "std",
+        eid_spread: Spread = "std",
         modes: int = 10,
-        weights: str = "paper",
+        weights: Weights = "paper",
         ergodic: ErgodicSettings = ErgodicSettings(),
         mpc: MpcSettings = MpcSettings(),
         seeker: TargetProvider | None = None,
-        gamma_update: str = "after_move",
-        eid_scaling: str = "density",
+        gamma_update: Literal["after_move", "after_fit"] = "after_move",
+        eid_scaling: Literal["density", "authors"] = "density",
         stale_ck: bool = False,
-        peak_refine: str = "parabola",
+        peak_refine: Literal["parabola", "authors"] = "parabola",
     ) -> None:
         """``beta``, ``lcb_spread``: the LCB mu - beta * spread; ``tau0``, ``tau_decay``: the
         threshold tau(t) = tau0 - tau_decay t; ``warmup``: iterations of pure exploration;

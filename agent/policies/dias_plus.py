@@ -48,6 +48,7 @@ class DiasPlusPolicy(DiasPolicy):
 
     def __init__(
         self,
+        *,
         resolve_radius: float = 0.5,
         known_variance: float = 0.85,
         fit_radius: float = 0.6,

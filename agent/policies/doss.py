@@ -47,6 +47,7 @@ class DossPolicy(HeldTargets):
 
     def __init__(
         self,
+        *,
         beta0: float = 1.0,
         beta_decay: float = 0.006,
         beta_min: float = 0.3,
@@ -56,7 +57,13 @@ class DossPolicy(HeldTargets):
     ) -> None:
         """beta(t) = max(0.3, 1 - 0.006 t), as in the authors' DoSS script and the notes;
         each pick suppresses a square of ``suppress_cells`` grid cells either side."""
-        super().__init__(beta0, beta_decay, beta_min, reach_radius, mpc)
+        super().__init__(
+            beta0=beta0,
+            beta_decay=beta_decay,
+            beta_min=beta_min,
+            reach_radius=reach_radius,
+            mpc=mpc,
+        )
         whole(self.name, 0, suppress_cells=suppress_cells)
         self.suppress_cells = suppress_cells
 

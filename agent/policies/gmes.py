@@ -68,7 +68,7 @@ class Information:
     The posterior is conditioned on the ``local`` samples nearest to x* and the
     batch's starting points (all samples when there are fewer).  With the 0.69 m
     length scale a sample 4 m away has a kernel weight of 2e-4 and nearer samples
-    screen it, so the batch hardly depends on far data (``tests/test_gmes.py``
+    screen it, so the batch hardly depends on far data (``tests/test_agent/test_gmes.py``
     compares with the full posterior); the cap keeps each of the 200 steps
     O(local^2) however much data the team shares.
 
@@ -171,6 +171,7 @@ class GmesPolicy(HeldTargets):
 
     def __init__(
         self,
+        *,
         beta0: float = 3.0,
         beta_decay: float = 0.02,
         beta_min: float = 0.4,
@@ -178,7 +179,13 @@ class GmesPolicy(HeldTargets):
         reach_radius: float = 0.5,
         mpc: MpcSettings = MpcSettings(),
     ) -> None:
-        super().__init__(beta0, beta_decay, beta_min, reach_radius, mpc)
+        super().__init__(
+            beta0=beta0,
+            beta_decay=beta_decay,
+            beta_min=beta_min,
+            reach_radius=reach_radius,
+            mpc=mpc,
+        )
         self.search = search
 
     def points(self, view: RobotView, t: int, n: int) -> np.ndarray:
@@ -215,6 +222,7 @@ class GmesSeeker:
 
     def __init__(
         self,
+        *,
         radius: float = 1.0,
         beta0: float = 3.0,
         beta_decay: float = 0.0019,

@@ -37,6 +37,7 @@ class GreedyBOPolicy:
 
     def __init__(
         self,
+        *,
         ucb_beta: float = 3.0,
         visited_radius: float = 0.4,
         skip_radius: float = 1.0,

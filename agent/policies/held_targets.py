@@ -53,6 +53,7 @@ class HeldTargets:
 
     def __init__(
         self,
+        *,
         beta0: float,
         beta_decay: float,
         beta_min: float,

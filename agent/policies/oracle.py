@@ -20,7 +20,7 @@ import numpy as np
 from agent.control.mpc import MpcSettings
 from agent.estimate.gp import GaussianProcess
 from agent.policy import Decision, RobotView
-from swarm.geometry import Point
+from swarm.wire.geometry import Point
 
 # Exact search: Held-Karp per robot and subset, then every assignment of sources to
 # robots (robots ** sources of them, 16384 for 7 sources and 4 robots).  Beyond these
@@ -131,7 +131,11 @@ class OraclePolicy:
     model = GaussianProcess  # not for deciding: the estimate observers score
 
     def __init__(
-        self, sources: Sequence[Point], starts: Sequence[Point], mpc: MpcSettings = MpcSettings()
+        self,
+        *,
+        sources: Sequence[Point],
+        starts: Sequence[Point],
+        mpc: MpcSettings = MpcSettings(),
     ) -> None:
         """``sources``: the true source positions in metres, in the field's index order (the
         ids the field's detect returns); ``starts``: every robot's start in metres."""

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm.cliutil import UsageError
-from swarm.loss import LossModel
+from swarm.link.loss import LossModel
 
 LOCAL_SH = Path(__file__).resolve().parents[2] / "deploy" / "local.sh"
 TRIAL_TIMEOUT_S = 3600.0

@@ -23,7 +23,7 @@ from fieldsim import PAPER_SETS, SETS, Scenario, n_trials, paper_trial
 from fieldsim.paper import authors_results
 from fieldsim.scenario import fingerprint
 from swarm.cliutil import UsageError
-from swarm.loss import LossModel
+from swarm.link.loss import LossModel
 
 PROG = "dias-bench"
 QUICK_TRIALS = 3

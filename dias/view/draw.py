@@ -34,8 +34,8 @@ from typing import NamedTuple
 import numpy as np
 from foxglove import messages as fm
 
+from dias.mcaplog import Schema
 from dias.view.scene import WARNING, Event, Frame, Setting
-from swarm.mcaplog import Schema
 
 FRAME_ID = "map"
 PROTOBUF = "protobuf"

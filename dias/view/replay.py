@@ -23,10 +23,10 @@ from types import FrameType
 
 from mcap.reader import make_reader
 
+from dias.mcaplog import Schema
 from dias.view.draw import Packet
 from dias.view.live import SETTLE_S, LiveView, ViewError, view_address
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
-from swarm.mcaplog import Schema
 
 PROG = "dias-view"
 MAX_PAUSE_S = 2.0

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -24,8 +25,8 @@ from agent.runinfo import RunInputs
 from dias.metrics import Estimate, stitch, wrmse
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
-from swarm import keys
-from swarm.messages import (
+from swarm.wire import keys
+from swarm.wire.messages import (
     ESTIMATE,
     FIELD,
     JOIN,
@@ -76,14 +77,15 @@ class Event:
     level: str
     name: str
     text: str
-    kind: str = ""
+    kind: EventKind | None = None
     robot: int | None = None
 
 
-EVENTS = ("scenario", "start", "declare", "all_found", "lost", "rejoin", "stop")
+EventKind = Literal["scenario", "start", "declare", "all_found", "lost", "rejoin", "stop"]
+EVENTS = get_args(EventKind)
 
 
-def _event(kind: str, robot: int, text: str, level: str = INFO) -> Event:
+def _event(kind: EventKind, robot: int, text: str, level: str = INFO) -> Event:
     return Event(level, _name(robot), text, kind, robot)
 
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from dias.mcaplog import McapLog
 from dias.view.draw import Packet, event_packet, finished_packet, frame_packets
 from dias.view.scene import Event, Frame, Scene
-from swarm.codec import decode
-from swarm.mcaplog import McapLog
-from swarm.messages import InvalidMessage, Message
+from swarm.wire.codec import decode
+from swarm.wire.messages import InvalidMessage, Message
 
 Sink = Callable[[Packet, int], None]
 """Takes one packet and its log time (ns)."""

@@ -5,9 +5,9 @@ A *backend* is any module (or object) with two functions:
 ``add_arguments(parser)``
     adds the backend's own command-line options to an argparse parser;
 ``open_transport(args, spec)``
-    returns a :class:`~swarm.transport.Transport`, not yet joined, from the parsed
+    returns a :class:`~swarm.link.transport.Transport`, not yet joined, from the parsed
     ``args`` (its own options and everything else of the command line) for the
-    :class:`~swarm.transport.RobotSpec` ``spec`` (robot id, team size, map bounds, loss
+    :class:`~swarm.link.transport.RobotSpec` ``spec`` (robot id, team size, map bounds, loss
     model, how long joining may wait to be connected).  The caller joins and leaves
     with ``async with``.
 

@@ -1,14 +1,14 @@
 """The Zenoh backend (``--transport zenoh``): one robot's Transport over a Zenoh session.
 
-Same interface and same receive path (:class:`swarm.endpoint.Endpoint`) as
+Same interface and same receive path (:class:`swarm.link.endpoint.Endpoint`) as
 the memory bus; what differs is only how bytes travel:
 
-* publishes are Zenoh puts on ``swarm.keys.topic`` with congestion control
+* publishes are Zenoh puts on ``swarm.wire.keys.topic`` with congestion control
   BLOCK (nothing is dropped silently by a full queue) and ``express`` (sent at
   once, not batched: the swarm runs in lockstep);
 * the robot subscribes to the kinds it consumes, samples only when addressed
   to it; Zenoh's callback threads hand the bytes to the event loop through a
-  bounded :class:`~swarm.zsession.Intake` (a message over its kind's size cap,
+  bounded :class:`~swarm.net.zsession.Intake` (a message over its kind's size cap,
   or one arriving while too much waits, is dropped unread and counted), and the
   receive path checks each message against the key it came on;
 * peers are known from liveliness tokens, not from a list; a vanished token
@@ -34,21 +34,11 @@ from collections.abc import Callable
 
 import zenoh
 
-from swarm import keys, pki
-from swarm.codec import encode
-from swarm.endpoint import Endpoint
-from swarm.geometry import Bounds
-from swarm.loss import LossModel
-from swarm.messages import (
-    CONSENSUS,
-    PEER_KINDS,
-    REPLY_OF,
-    REQUEST_KINDS,
-    SIZE_CAPS,
-    Message,
-)
-from swarm.transport import RobotIdTaken, RobotSpec, SwarmIncomplete, missing_parts
-from swarm.zsession import (
+from swarm.link.endpoint import Endpoint
+from swarm.link.loss import LossModel
+from swarm.link.transport import RobotIdTaken, RobotSpec, SwarmIncomplete, missing_parts
+from swarm.net import pki
+from swarm.net.zsession import (
     ENCODING,
     Intake,
     add_zenoh_arguments,
@@ -58,6 +48,17 @@ from swarm.zsession import (
     config_from_args,
     open_session,
     warn_if_insecure,
+)
+from swarm.wire import keys
+from swarm.wire.codec import encode
+from swarm.wire.geometry import Bounds
+from swarm.wire.messages import (
+    CONSENSUS,
+    PEER_KINDS,
+    REPLY_OF,
+    REQUEST_KINDS,
+    SIZE_CAPS,
+    Message,
 )
 
 SETTLE_S = 0.2

@@ -1,4 +1,4 @@
-"""Makes paper3-zenoh.view.mcap, the small recording tests/test_view_live.py replays.
+"""Makes paper3-zenoh.view.mcap, the small recording tests/test_dias/test_view_live.py replays.
 
     python tests/data/make_view_recording.py
 

@@ -2,7 +2,7 @@
 
 Source ``k`` contributes ``height_k * max(0, 1 - |q - position_k| / radius_k)``.
 This file is the whole model; ``register(CONE)`` makes ``"model": "cone"``
-scenario files load (tests/test_field_models.py).
+scenario files load (tests/test_fieldsim/test_models.py).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ runs one robot whose measure, detect and status requests are answered by an
 in-process :class:`fieldsim.service.FieldService` (the same ground truth and
 seeded noise as ``dias-fieldsim``): no network, no other process.  This file
 is the whole backend: the two functions of swarm.transports (``add_arguments``
-and ``open_transport``) and the Transport they open (tests/test_transport_seam.py).
+and ``open_transport``) and the Transport they open (tests/test_swarm/test_transports.py).
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ import argparse
 
 from fieldsim.cli_args import load_scenario
 from fieldsim.service import FieldService
-from swarm.codec import encode
-from swarm.endpoint import Endpoint
-from swarm.geometry import Bounds
-from swarm.loss import LossModel
-from swarm.messages import REQUEST_KINDS, Message
-from swarm.transport import RobotSpec
+from swarm.link.endpoint import Endpoint
+from swarm.link.loss import LossModel
+from swarm.link.transport import RobotSpec
+from swarm.wire.codec import encode
+from swarm.wire.geometry import Bounds
+from swarm.wire.messages import REQUEST_KINDS, Message
 
 
 class SoloTransport(Endpoint):
