@@ -24,11 +24,11 @@ from typing import Any
 
 from dias.mcaplog import MSGPACK, McapError, read_mcap
 from swarm.cliutil import OneLineParser, UsageError, one_line, run_tool
-from swarm.link.transport import TransportSetupError
+from swarm.link.transport import TransportSetupError, TransportStats
 from swarm.net import zsession
 from swarm.wire import keys
 from swarm.wire.codec import decode
-from swarm.wire.messages import SCHEMAS, InvalidMessage, unpack_array
+from swarm.wire.messages import MAX_MESSAGE_BYTES, SCHEMAS, InvalidMessage, unpack_array
 
 PROG = "dias-echo"
 
@@ -154,15 +154,26 @@ async def live(args: argparse.Namespace, emit: Callable[[dict[str, Any]], bool])
         loop.add_signal_handler(sig, stop.set)
     session = zsession.open_session(zsession.config_from_args(args, "supervisor"))
 
-    def on_sample(sample: Any) -> None:
-        row = line(str(sample.key_expr), sample.payload.to_bytes())
-        loop.call_soon_threadsafe(lambda: stop.set() if not emit(row) else None)
+    def handle(key: str, data: bytes) -> None:
+        if not emit(line(key, data)):
+            stop.set()
 
+    # bounded as the recorder's: a flood costs at most MAX_PENDING_BYTES waiting
+    dropped = TransportStats()
+    intake = zsession.Intake(loop, handle, dropped)
     try:
-        session.declare_subscriber(f"{keys.prefix(args.run)}/**", on_sample)
+        session.declare_subscriber(
+            f"{keys.prefix(args.run)}/**", intake.callback(MAX_MESSAGE_BYTES)
+        )
         await stop.wait()
     finally:
         session.close()
+    if dropped.oversized or dropped.overflow:
+        print(
+            f"{PROG}: dropped {dropped.oversized + dropped.overflow} messages unread "
+            "(too large, or too many at once)",
+            file=sys.stderr,
+        )
 
 
 def echo(args: argparse.Namespace) -> int:

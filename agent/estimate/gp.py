@@ -30,7 +30,7 @@ same hyperparameters to round-off; ``tests/test_agent/test_gp.py`` checks that.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
@@ -38,9 +38,11 @@ from scipy.linalg.lapack import dpotrf as _potrf
 from scipy.linalg.lapack import dpotri as _potri
 from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
 from agent.params import non_negative, positive, whole
+
+if TYPE_CHECKING:  # sklearn takes 1 s to import: only what fits a GP pays for it
+    from sklearn.gaussian_process.kernels import Kernel
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 SAME_OPTIMUM = 1e-8
@@ -110,6 +112,8 @@ class GPSettings:
 
 def make_kernel(s: GPSettings) -> Kernel:
     """The paper's kernel as scikit-learn objects."""
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
     return ConstantKernel(s.signal_variance, s.signal_variance_bounds) * RBF(
         s.length_scale, s.length_scale_bounds
     ) + WhiteKernel(s.noise_variance, s.noise_variance_bounds)

@@ -21,12 +21,16 @@ from scratch; either way the numbers are those of the exact GP, which
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.linalg import cholesky, solve_triangular
 from scipy.spatial.distance import cdist
-from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Matern, WhiteKernel
 
 from agent.estimate.gp import GaussianProcess, GPSettings
+
+if TYPE_CHECKING:  # sklearn takes 1 s to import: only what fits a GP pays for it
+    from sklearn.gaussian_process.kernels import Kernel
 
 SOFTPLUS_0 = 0.6931  # gpytorch's initial length scale and output scale, softplus(0)
 GPYTORCH_NOISE = 0.6932  # its initial likelihood noise (softplus(0) plus the 1e-4 floor)
@@ -35,6 +39,8 @@ _SQRT5 = float(np.sqrt(5.0))
 
 def untrained_kernel() -> Kernel:
     """The same model as scikit-learn objects (for reference and reporting), all fixed."""
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
     return ConstantKernel(SOFTPLUS_0, "fixed") * Matern(SOFTPLUS_0, "fixed", nu=2.5) + WhiteKernel(
         GPYTORCH_NOISE, "fixed"
     )
