@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import textwrap
+from functools import cache
 
 from agent.params import described, split_assignment
 from agent.policies import BUILTIN, POLICIES, make_policy, resolve
@@ -43,6 +44,7 @@ def _plain(value: object) -> str:
     return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else str(value)
 
 
+@cache
 def setting_names() -> str:
     """The --param names for the commands' --help, each with its default and meaning: the
     robot settings, then each policy's (a variant of DIAS lists only what differs)."""
@@ -228,5 +230,4 @@ def make_loss(args: argparse.Namespace, n_robots: int) -> LossModel:
     return loss
 
 
-SETTING_NAMES = setting_names()
 """The --param names for the commands' --help epilogs."""

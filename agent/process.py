@@ -29,11 +29,11 @@ from threadpoolctl import threadpool_limits
 
 from agent.brain import Brain, FieldUnavailable
 from agent.cli_args import (
-    SETTING_NAMES,
     add_loss_arguments,
     add_run_arguments,
     make_loss,
     make_settings,
+    setting_names,
 )
 from agent.params import tunables
 from agent.policies import make_policy
@@ -90,8 +90,10 @@ def build_parser(backend=None) -> argparse.ArgumentParser:
             "of it on one machine.",
             78,
         ),
-        epilog="example: dias-agent --id 2 --run demo --set paper3 --trial 0 "
-        "--listen tcp/127.0.0.1:7449 --connect tcp/127.0.0.1:7447\n\n" + SETTING_NAMES,
+        epilog=lambda: (
+            "example: dias-agent --id 2 --run demo --set paper3 --trial 0 "
+            "--listen tcp/127.0.0.1:7449 --connect tcp/127.0.0.1:7447\n\n" + setting_names()
+        ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="this robot's id, 0..N-1")

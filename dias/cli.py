@@ -17,12 +17,12 @@ from pathlib import Path
 
 from agent.brain import FieldUnavailable
 from agent.cli_args import (
-    SETTING_NAMES,
     Assignments,
     add_loss_arguments,
     add_run_arguments,
     make_loss,
     make_settings,
+    setting_names,
 )
 from agent.policy import DECLARING_MODE, PolicyError
 from agent.settings import Settings
@@ -56,7 +56,7 @@ examples:
 exit status: 0 when the run completed, even if not every source was found
 (the summary line says how many were); 1 when the run failed; 2 for bad input;
 130 when interrupted.
-""".replace("{settings}", SETTING_NAMES)
+"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
             "and prints a one-line summary on stdout; progress goes to stderr.",
             78,
         ),
-        epilog=EPILOG,
+        epilog=lambda: EPILOG.replace("{settings}", setting_names()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_arguments(p)

@@ -45,6 +45,14 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def format_help(self) -> str:
+        """The help; an ``epilog`` given as a function is made only now, for a --help that
+        lists what takes long to gather (every policy's parameters: 1-2 s of imports and
+        construction that no ordinary run should pay)."""
+        if callable(self.epilog):
+            self.epilog = self.epilog()
+        return super().format_help()
+
 
 def number(low: float, high: float = math.inf, *, above: bool = False) -> Callable[[str], float]:
     """An argparse type: a finite number from ``low`` (exclusive with ``above``) to ``high``,

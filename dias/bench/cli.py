@@ -13,7 +13,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-from agent.cli_args import SETTING_NAMES, add_loss_arguments
+from agent.cli_args import add_loss_arguments, setting_names
 from agent.presets import PRESETS
 from agent.settings import DEFAULT_MAX_ITERS, STOPS
 from dias.bench.runner import Interrupted, run_tasks
@@ -52,7 +52,7 @@ OUT/fig2.png are made from all of them.
 exit status: 0 when the benchmark completed (failing to find every source is a
 result); 1 when some trials failed to run; 2 for bad input; 130 when
 interrupted (finished trials are kept).
-""".replace("{settings}", SETTING_NAMES)
+"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
             "(OUT/fig2.png).",
             78,
         ),
-        epilog=EPILOG,
+        epilog=lambda: EPILOG.replace("{settings}", setting_names()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     what = p.add_argument_group("what to run")
