@@ -194,7 +194,8 @@ async def _run_all(
 
 def run_name(scenario: Scenario, seed: int) -> str:
     """The run name of an in-process recording: the scenario and seed, as one key chunk."""
-    return re.sub(r"[^A-Za-z0-9_.-]", "-", f"{scenario.name}-s{seed}")[-64:]
+    name = re.sub(r"[^A-Za-z0-9_.-]", "-", f"{scenario.name}-s{seed}")[-64:]
+    return name if name[0].isalnum() else "r" + name[-63:]
 
 
 def mcap_recorder(log: McapLog, run: str, clock: LogClock) -> Callable[[Message], None]:

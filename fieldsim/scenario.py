@@ -21,6 +21,7 @@ import hashlib
 import json
 import numbers
 import os
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -238,20 +239,36 @@ class Scenario:
         p = Path(path)
         origin = f"scenario file {p}"
         try:
-            if p.stat().st_size > MAX_FILE_BYTES:
-                raise ScenarioError(f"{origin}: larger than {MAX_FILE_BYTES // 2**20} MiB")
-            text = p.read_text(encoding="utf-8")
+            text = read_capped(p, MAX_FILE_BYTES).decode("utf-8")
         except FileNotFoundError:
             raise ScenarioError(f"{origin}: not found") from None
         except (OSError, UnicodeDecodeError) as e:
             reason = getattr(e, "strerror", None) or str(e)
             raise ScenarioError(f"{origin}: cannot read ({reason})") from None
+        except ValueError as e:
+            raise ScenarioError(f"{origin}: {e}") from None
         return cls.from_dict(load_json(text, origin), origin, default_name=p.stem or "scenario")
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the scenario as JSON in the file format ``load`` reads."""
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         Path(path).write_text(text + "\n", encoding="utf-8")
+
+
+def read_capped(path: Path, cap: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``cap`` of them (ValueError for a
+    device, FIFO or directory, or a longer file).  The cap holds while reading, so a file
+    that lies about its size, or grows, cannot make it read more; a FIFO is opened without
+    blocking, so it cannot make it wait."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ValueError("not a regular file")
+    with os.fdopen(fd, "rb") as f:
+        data = f.read(cap + 1)
+    if len(data) > cap:
+        raise ValueError(f"larger than {cap // 2**20} MiB")
+    return data
 
 
 def fingerprint(scenario: Scenario) -> str:

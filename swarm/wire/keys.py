@@ -34,14 +34,17 @@ from swarm.wire.messages import ADDRESSED_KINDS, FIELD, REQUEST_KINDS, Message
 
 ROOT = "dias"
 FIELD_REQUESTS = tuple(sorted(REQUEST_KINDS))
-_RUN_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+_RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 def check_run_name(run: str) -> str:
-    """A run name is one key chunk: letters, digits, ``_ . -``; no ``/``, ``*``, ``$``."""
+    """A run name is one key chunk and one safe path component (outputs are named after
+    it): letters, digits, ``_ . -``, starting with a letter or digit, so never ``.``,
+    ``..``, a hidden name or one that reads as an option; no ``/``, ``*``, ``$``."""
     if not _RUN_NAME.match(run):
         raise ValueError(
-            f"run name {run!r} must be 1-64 characters of letters, digits, '_', '.' or '-'"
+            f"run name {run!r} must be 1-64 characters of letters, digits, '_', '.' or '-', "
+            "starting with a letter or digit"
         )
     return run
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import random
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +28,7 @@ from fieldsim import (
     random_scenario,
 )
 from fieldsim.paper import authors_results, provenance
+from fieldsim.scenario import MAX_FILE_BYTES
 
 RAW = json.loads(
     resources.files("fieldsim").joinpath("data", "paper_scenarios.json").read_text("utf-8")
@@ -218,12 +221,22 @@ def test_invalid_files(tmp_path) -> None:
     nan.write_text(json.dumps(valid_scenario()).replace("0.001", "NaN"))
     cases["nan"] = nan
     cases["directory"] = tmp_path
+    cases["device"] = Path("/dev/zero")  # endless: read with the cap, not its size (0)
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)  # no writer: opening it must not wait for one
+    cases["fifo"] = fifo
+    big = tmp_path / "big.json"
+    big.write_bytes(b" " * (MAX_FILE_BYTES + 1))
+    cases["too large"] = big
+    says = {"device": "not a regular file", "fifo": "not a regular file"}
+    says["directory"], says["too large"] = "not a regular file", "larger than 16 MiB"
     for label, path in cases.items():
         with pytest.raises(ScenarioError) as exc:
             Scenario.load(path)
         msg = str(exc.value)
         assert "\n" not in msg, label
         assert msg.startswith(f"scenario file {path}: "), label
+        assert says.get(label, "") in msg, (label, msg)
 
 
 def test_direct_construction_validates() -> None:

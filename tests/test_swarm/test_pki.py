@@ -33,6 +33,30 @@ def test_a_run_gets_one_ca_signed_certificate_per_identity(tmp_path: Path) -> No
     assert "robot-2" in pki.roster(folder)
 
 
+def test_a_key_is_written_as_a_new_0600_file_never_through_a_planted_link(tmp_path) -> None:
+    folder = tmp_path / "c"
+    assert certs_main([str(folder), "--robots", "2"]) == 0
+    victim = tmp_path / "victim"
+    victim.write_text("the attacker reads this file\n")
+    victim.chmod(0o644)
+    (folder / "robot-1.key").unlink()
+    (folder / "robot-1.key").symlink_to(victim)  # the premise: a planted link
+    (folder / "robot-1.pem").unlink()
+    (folder / "robot-1.pem").symlink_to(victim)
+    assert (folder / "robot-1.key").is_symlink()
+    loose = folder / "robot-0.key"
+    loose.chmod(0o644)  # an older file's looser mode must not survive a re-issue
+    assert certs_main([str(folder), "--issue", "robot-1"]) == 0
+    assert certs_main([str(folder), "--issue", "robot-0"]) == 0
+    assert victim.read_text() == "the attacker reads this file\n"  # not written through
+    for name in ("robot-0", "robot-1"):
+        key = folder / f"{name}.key"
+        assert not key.is_symlink() and stat.S_IMODE(key.stat().st_mode) == 0o600
+        assert b"PRIVATE KEY" in key.read_bytes()
+        assert not (folder / f"{name}.pem").is_symlink()
+    assert not list(folder.glob(".*.new"))  # no temporary file left
+
+
 @pytest.mark.parametrize(
     "argv, says",
     [

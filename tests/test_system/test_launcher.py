@@ -26,6 +26,7 @@ pytestmark = [pytest.mark.processes]
         (["--loss", "2"], "loss probability"),
         (["--policy", "nope"], "unknown policy 'nope'"),
         (["--run", "a/b"], "run name"),
+        (["--run", ".."], "run name"),  # outputs and certs are named after it
         (["--port", "0"], "--port"),
         (["--start-timeout", "nan"], "--start-timeout"),
         (["--period", "-1"], "--period"),
