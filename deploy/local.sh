@@ -105,8 +105,13 @@ N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 "$BIN/dias-agent" --id 0 --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
   --start-timeout "$TIMEOUT" --check --quiet || exit 2
 [ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
+[ -L "$OUT/logs" ] && die "$OUT/logs is a symbolic link: refusing to write the logs through it"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
-rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/field-memory.json"
+# What this run writes is new: old files (or links planted in their place) are removed, and
+# with noclobber every redirection below opens with O_EXCL, so it never follows a link.
+rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/field-memory.json" \
+  "$OUT"/logs/*.log "$OUT/logs/recorder.out"
+set -o noclobber
 
 # A fresh CA and one certificate per process for this run only.
 SCHEME=tcp CERTS=()
@@ -123,8 +128,9 @@ elif [ $SECURE = 1 ]; then
   "$BIN/dias-certs" "$OUT/certs" --robots "$N" >/dev/null || exit 2
   SCHEME=tls CERTS=(--certs "$OUT/certs")
 else
-  echo "local.sh: warning: --insecure: plain TCP without certificates; anyone who can reach" \
-    "127.0.0.1 can read and forge this run's messages" >&2
+  echo "local.sh: warning: --insecure: plain TCP without certificates or access rules; anyone" \
+    "who can reach 127.0.0.1 can read and forge this run's messages, take a robot's id (so" \
+    "that robot refuses to start), ask the field anything and learn the scenario" >&2
 fi
 
 # N+1 free loopback ports: the field's, then one per robot.
@@ -151,7 +157,8 @@ elif [ -t 2 ]; then
   exec 3>&2
   RECORDER_EXTRA+=(--progress bar)
 else
-  exec 3> >(tee "$OUT/logs/recorder.out" >&2)
+  exec 4>"$OUT/logs/recorder.out"  # opened here, with noclobber; tee only writes to it
+  exec 3> >(tee /dev/fd/4 >&2) 4>&-
   RECORDER_EXTRA+=(--progress lines)
 fi
 "$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \

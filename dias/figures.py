@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import textwrap
 from pathlib import Path
 
@@ -17,8 +18,17 @@ from agent.estimate.grid import Grid
 from agent.estimate.voronoi import cell_labels
 from dias.outcome import outcome
 from fieldsim.scenario import Scenario
+from swarm.cliutil import write_new
 
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def save(fig, path: Path, dpi: int) -> None:
+    """``fig`` as a PNG at ``path``, a new file (swarm.cliutil.write_new: never written
+    through a link planted there)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    write_new(path, buf.getvalue())
 
 
 def _voronoi_edges(ax, grid: Grid, positions: dict[int, np.ndarray]) -> None:
@@ -118,5 +128,5 @@ def run_figure(result: dict, scenario: Scenario, mean: np.ndarray, grid: Grid, p
         f"{result.get('policy', 'dias')} on {scenario.name}: {outcome(result)} "
         f"(found rule: {result.get('found_rule', '?')}, seed {result.get('seed', '?')})",
     )
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi=110)
     plt.close(fig)

@@ -14,6 +14,7 @@ from typing import Any
 from agent.runinfo import RunInputs
 from dias.metrics import RunLog
 from fieldsim.scenario import Scenario
+from swarm.cliutil import write_new
 
 SCHEMA = "dias.result/1"
 
@@ -66,7 +67,8 @@ def write_outputs(
 ) -> list[Path]:
     """``out/result.json`` and, unless ``figure`` is off, ``out/run.png``; the paths written."""
     written = [out / "result.json"]
-    written[0].write_text(json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n")
+    text = json.dumps(json_safe(result), indent=1, allow_nan=False) + "\n"
+    write_new(written[0], text.encode())
     if figure and log.iterations_run > 0:
         from dias.figures import run_figure  # matplotlib only when a figure is wanted
 

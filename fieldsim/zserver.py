@@ -19,7 +19,6 @@ import asyncio
 import contextlib
 import json
 import math
-import os
 import signal
 import sys
 import threading
@@ -35,7 +34,7 @@ from fieldsim.cli_args import (
 )
 from fieldsim.scenario import ScenarioError, fingerprint, load_json
 from fieldsim.service import MAX_STEP, FieldService, scenario_event
-from swarm.cliutil import UsageError, one_line, run_tool
+from swarm.cliutil import UsageError, one_line, run_tool, write_new
 from swarm.net import pki
 from swarm.net.zsession import (
     ENCODING,
@@ -247,9 +246,8 @@ class FieldMemory:
         if len(service.issued) == self._saved_ids and now - self._saved_at < SAVE_EVERY_S:
             return
         self._saved_at, self._saved_ids = now, len(service.issued)
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps({"owner": self.owner, "memory": service.memory()}), "utf-8")
-        os.replace(tmp, self.path)
+        text = json.dumps({"owner": self.owner, "memory": service.memory()})
+        write_new(self.path, text.encode("utf-8"))
 
 
 async def serve(args: argparse.Namespace) -> int:

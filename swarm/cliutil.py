@@ -135,3 +135,18 @@ def make_out_dir(path: Path, option: str = "--out") -> Path:
     except OSError as e:
         raise UsageError(f"{option} {path}: cannot create ({e.strerror or e})") from None
     return path
+
+
+def write_new(path: Path, data: bytes, mode: int = 0o644) -> None:
+    """``data`` as a new file of ``mode`` at ``path``: made with O_EXCL and O_NOFOLLOW beside
+    it, then renamed over it, so neither a link planted at ``path`` (the rename replaces it,
+    never follows it) nor an older file's looser mode is ever used."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.new")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, mode)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

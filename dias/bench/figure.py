@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from dias.bench.authors import DISPLAY, authors_entry
-from dias.figures import fitted_suptitle
+from dias.figures import fitted_suptitle, save
 from fieldsim.paper import authors_results
 
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -89,5 +89,5 @@ def fig2(
         "circles: the authors' means, in the colour of the algorithm",
         fontsize=9,
     )
-    fig.savefig(path, dpi=120)
+    save(fig, path, dpi=120)
     plt.close(fig)

@@ -212,7 +212,7 @@ def figure(rows: list[Row], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from dias.figures import fitted_suptitle
+    from dias.figures import fitted_suptitle, save
 
     sets = list(dict.fromkeys(r.set for r in rows))
     fig, axes = plt.subplots(
@@ -253,5 +253,5 @@ def figure(rows: list[Row], path: Path) -> None:
     fitted_suptitle(
         fig, "DIAS under message loss: search cost (top) and consensus disagreement (bottom)"
     )
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi=110)
     plt.close(fig)

@@ -132,7 +132,7 @@ def figure(rows: list[Row], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from dias.figures import fitted_suptitle
+    from dias.figures import fitted_suptitle, save
 
     fig, (curve, cost) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
     for group in dict.fromkeys(r.group for r in rows):
@@ -160,5 +160,5 @@ def figure(rows: list[Row], path: Path) -> None:
     cost.set_title("what the confidence costs")
     cost.legend(fontsize="small")
     fitted_suptitle(fig, "--stop self: the swarm decides it is done")
-    fig.savefig(path, dpi=120)
+    save(fig, path, dpi=120)
     plt.close(fig)

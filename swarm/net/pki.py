@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import datetime
 import ipaddress
-import os
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -28,6 +27,8 @@ from cryptography import x509
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric import ed25519
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from swarm.cliutil import write_new
 
 FIELD_IDENTITY = "field"
 SUPERVISOR_IDENTITY = "supervisor"
@@ -101,30 +102,15 @@ def check_hosts(hosts: Sequence[str]) -> None:
     _san(hosts)
 
 
-def _write_new(path: Path, data: bytes, mode: int) -> None:
-    """``data`` as a new file of ``mode`` at ``path``: made with O_EXCL and O_NOFOLLOW beside
-    it, then renamed over it, so neither a link planted at ``path`` (which the rename
-    replaces, not follows) nor an older file's looser mode is ever used."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.new")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, mode)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def _write_key(path: Path, key: ed25519.Ed25519PrivateKey) -> None:
     data = key.private_bytes(
         serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()
     )
-    _write_new(path, data, 0o600)
+    write_new(path, data, 0o600)
 
 
 def _write_cert(path: Path, cert: x509.Certificate) -> None:
-    _write_new(path, cert.public_bytes(serialization.Encoding.PEM), 0o644)
+    write_new(path, cert.public_bytes(serialization.Encoding.PEM))
 
 
 def make_ca(folder: Path, days: float = 7.0) -> None:

@@ -192,3 +192,45 @@ def test_a_robot_killed_and_restarted_with_rejoin_takes_back_a_cell(tmp_path) ->
     assert (
         subprocess.run(["pgrep", "-f", "--", "--run rejoin"], capture_output=True).returncode == 1
     )
+
+
+def test_no_output_is_written_through_a_link_planted_in_the_output_folder(tmp_path) -> None:
+    """Issue 20: links planted where a run writes its logs, memory, result and figure are
+    replaced by new files; the files they point to are untouched."""
+    out, victim = tmp_path / "out", tmp_path / "victim"
+    victim.write_text("untouched\n")
+    (out / "logs").mkdir(parents=True)
+    planted = [
+        *(out / "logs" / f"{n}" for n in ("field.log", "recorder.log", "agent-0.log")),
+        out / "logs" / "recorder.out",
+        out / "field-memory.json",
+        out / "result.json",
+        out / "run.png",
+    ]
+    for p in planted:
+        p.symlink_to(victim)
+    assert all(p.is_symlink() for p in planted)  # the premise
+    proc = subprocess.run(
+        local_cmd("--max-iters", "3", "--out", str(out)),
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=ENV,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert victim.read_text() == "untouched\n"
+    for p in planted:
+        assert not p.is_symlink() and p.is_file(), p
+    assert json.loads((out / "result.json").read_text())["iterations_run"] == 3
+
+
+def test_a_logs_folder_that_is_a_link_is_refused_at_once(tmp_path) -> None:
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out.mkdir()
+    (out / "logs").symlink_to(elsewhere)
+    proc = subprocess.run(
+        local_cmd("--out", str(out)), capture_output=True, text=True, timeout=60, env=ENV
+    )
+    assert proc.returncode == 2 and "is a symbolic link" in proc.stderr, proc.stderr
+    assert proc.stderr.count("\n") == 1 and not list(elsewhere.iterdir())
