@@ -68,7 +68,9 @@ class McapLog:
         self.counts: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._schemas: dict[Schema, int] = {}
-        self._file: IO[bytes] | None = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        # never through a link planted at the path (ELOOP, an OSError the caller reports)
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+        self._file: IO[bytes] | None = os.fdopen(fd, "wb")
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=LIBRARY)
         self._file.flush()

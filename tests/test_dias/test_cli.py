@@ -243,3 +243,14 @@ def test_every_command_says_its_version(capsys) -> None:
     assert study_main(["loss", "--version"]) == 0
     said = capsys.readouterr().out.splitlines()
     assert said == [f"dias-sim {version('dias')}", f"dias-study loss {version('dias')}"]
+
+
+def test_a_recording_is_never_written_through_a_planted_link(tmp_path, capsys) -> None:
+    victim, link = tmp_path / "victim", tmp_path / "run.mcap"
+    victim.write_text("untouched\n")
+    link.symlink_to(victim)
+    argv = ["--max-iters", "2", "--record", str(link), "--out", str(tmp_path / "o"), "--quiet"]
+    assert sim_main(argv) == 2
+    err = capsys.readouterr().err
+    assert "cannot write" in err and err.count("\n") == 1, err
+    assert victim.read_text() == "untouched\n" and link.is_symlink()
