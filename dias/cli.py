@@ -327,6 +327,8 @@ def sim_main(argv: list[str] | None = None) -> int:
         finally:
             if view is not None:
                 view.close()
+            if recording is not None:  # also when stopped while waiting for a viewer
+                recording.close()  # (a second close does nothing)
 
     bad_input = (ScenarioError, ViewError, PolicyError)
     return run_tool(PROG, build_parser(), argv, body, bad_input=bad_input)

@@ -30,6 +30,7 @@ class ProgressBar:
     ) -> None:
         self.sources = sources
         self.file = file = file or sys.stderr
+        size = shutil.get_terminal_size()
         self._bar = tqdm(
             total=cap,
             desc=name,
@@ -38,8 +39,8 @@ class ProgressBar:
             mininterval=0.5,
             disable=not bar,
             # a pty of unknown size reports 0 x 0, and tqdm then hides the bar
-            ncols=shutil.get_terminal_size().columns,
-            nrows=shutil.get_terminal_size().lines,
+            ncols=size.columns,
+            nrows=size.lines,
             leave=True,
             bar_format=BAR,
             postfix=f"0 of {sources} sources found",
@@ -92,8 +93,8 @@ class SceneProgress:
 
     def _event(self, scene: Scene, e: Event) -> None:
         s = scene.setting
-        if e.kind == "start" and e.robot is not None:
-            self.started.add(e.robot)
+        if e.kind == "start" and e.robot is not None and e.robot not in self.started:
+            self.started.add(e.robot)  # once per robot: a restart or a repeat says nothing
             if s is not None and len(self.started) == s.inputs.n_robots:
                 self._line(
                     f"swarm formed: {s.inputs.n_robots} robots ({s.inputs.policy}) on "

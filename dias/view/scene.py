@@ -164,7 +164,7 @@ class Scene:
             return self._estimate(msg, s)
         if msg.kind == SOURCES:
             self._sources(msg, events)
-        elif msg.kind == JOIN:
+        elif msg.kind == JOIN and self._joins.get(msg.sender) != msg.t:  # a repeat says nothing
             self._joins[msg.sender] = msg.t
             events.append(_event("rejoin", msg.sender, f"rejoins at iteration {msg.t + 1}"))
         return True

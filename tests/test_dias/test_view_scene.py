@@ -20,7 +20,7 @@ from dias.view.scene import Scene
 from fieldsim import paper_trial
 from swarm.ports import free_port
 from swarm.wire import keys
-from swarm.wire.messages import ESTIMATE, RUN, Message
+from swarm.wire.messages import ESTIMATE, JOIN, RUN, Message
 
 ITERS = 12
 
@@ -111,6 +111,31 @@ def test_a_second_estimate_of_the_same_robot_and_iteration_is_not_believed(run) 
     moved = replace(est, body={**est.body, "position": (9.0, 9.0)})
     scene, frames = _frames(name, [*keyed[: i + 1], (key, moved), *keyed[i + 1 :]])
     assert scene.dropped == 1 and frames[2].robots[est.sender].position == est.body["position"]
+
+
+def test_a_robot_repeating_its_start_or_join_adds_no_line_to_the_progress(run) -> None:
+    """A member (faulty or hostile) that sends its start event and one join again and again,
+    each under its own key and believed, gets one 'rejoins' event and no second 'swarm
+    formed' line: the progress output stays bounded."""
+    import io
+
+    from dias.progress import SceneProgress
+
+    name, messages = run
+    start = next(m for m in messages if m.kind == RUN and m.sender == 1)
+    join = Message(JOIN, 1, 5)
+    flood = [start] * 50 + [join] * 50
+    scene, out = Scene(name), io.StringIO()
+    progress = SceneProgress("dias-recorder", file=out, bar=False)
+    events = []
+    for key, msg in _keyed(name, [*messages[:40], *flood, *messages[40:]]):
+        frames, evs = scene.feed(key, msg)
+        progress(scene, frames, evs)
+        events += evs
+    starts = [e for e in events if e.kind == "start" and e.robot == 1]
+    assert len(starts) > 1 and scene.dropped == 0  # the premise: the repeats were believed
+    assert [e.kind for e in events].count("rejoin") == 1
+    assert out.getvalue().count("swarm formed") == 1 and out.getvalue().count("rejoins") == 1
 
 
 def test_the_front_serves_the_page_and_nothing_else() -> None:
