@@ -28,6 +28,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from agent import policy as contract
+from agent.clock import ComputeClock
 from agent.consensus import average_consensus
 from agent.control.dynamics import DoubleIntegrator
 from agent.control.mpc import SeekingMPC
@@ -35,6 +36,8 @@ from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
 from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
+from agent.patience import Patience
+from agent.peer_checks import SampleBudget, adopt_backed, new_claims
 from agent.policy import Decision, Model, Policy
 from agent.robot_view import BrainView
 from agent.samples import SampleSet
@@ -42,6 +45,7 @@ from agent.settings import Settings
 from swarm.link.transport import Transport
 from swarm.wire.geometry import Bounds
 from swarm.wire.messages import (
+    CONFIRM,
     DETECT,
     ESTIMATE,
     MEASURE,
@@ -53,25 +57,6 @@ from swarm.wire.messages import (
     pack_array,
     pack_mask,
 )
-
-
-class FieldUnavailable(RuntimeError):
-    """The field did not answer a query within the deadline."""
-
-
-class _Clock:
-    """Accumulates the time spent computing (not waiting) in one iteration."""
-
-    def __init__(self) -> None:
-        self.elapsed = 0.0
-        self._start = 0.0
-
-    def __enter__(self) -> _Clock:
-        self._start = time.perf_counter()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.elapsed += time.perf_counter() - self._start
 
 
 class Brain:
@@ -86,7 +71,10 @@ class Brain:
         policy: Policy,
         settings: Settings | None = None,
         seed: int = 0,
+        sensor_range: tuple[float, float] | None = None,
     ) -> None:
+        """``sensor_range``: what the robots' sensor can read (a peer's sample outside it is
+        dropped; None: any finite value)."""
         contract.check_policy(policy)
         self.id = robot_id
         self.settings = settings or Settings()
@@ -99,6 +87,8 @@ class Brain:
         self.state = np.concatenate([self.grid.to_unit(start), np.zeros(2)])
         self.model: Model = policy.model(self.settings.gp)
         self.samples = SampleSet()
+        self.budget = SampleBudget(sensor_range, transport.stats)
+        self.patience = Patience(transport, self.settings.peer_budget, self.settings.late_limit)
         self.visited: list[np.ndarray] = []  # where any robot was, as the state messages said
         self.known: dict[int, tuple[float, float]] = {}  # declared source id -> position
         self.positions: dict[int, np.ndarray] = {}
@@ -107,7 +97,7 @@ class Brain:
         self.neighbours: frozenset[int] = frozenset()
         self.mean = np.zeros(self.grid.n)
         self.std = np.zeros(self.grid.n)
-        self.clock = _Clock()
+        self.clock = ComputeClock()
         self.decision_ms: list[float] = []
         self.mode = "warmup"
         self._asked_status: tuple[list[int], frozenset[int]] | None = None
@@ -138,10 +128,11 @@ class Brain:
 
     async def iterate(self, t: int) -> bool:
         """One iteration of Algorithm 1; True when the run is over."""
-        self.clock = _Clock()
+        self.clock = ComputeClock()
         value = await self.take_sample(t)
         with self.clock:
-            self.samples.add(self.position, value, own=True, key=(t, self.id, 0))
+            if value is not None:
+                self.samples.add(self.position, value, own=True, key=(t, self.id, 0))
         await self.update_voronoi(t)
         await self.hand_off_samples(t)
         with self.clock:
@@ -158,21 +149,22 @@ class Brain:
         return await self.finished(t)
 
     # -- the phases --------------------------------------------------------------
-    async def _ask_field(self, kind: str, t: int, body: dict) -> Mapping:
+    async def _ask_field(self, kind: str, t: int, body: dict) -> Mapping | None:
+        """The field's answer, or None if it gave none in time: a robot carries on without
+        it (counted by the transport as a timeout), as a real one would with a sensor
+        that did not answer."""
         reply = await self.transport.request(
             Message(kind, self.id, t, body=body), self.settings.timeout
         )
-        if reply is None:
-            raise FieldUnavailable(
-                f"robot {self.id}: the field did not answer '{kind}' in iteration {t + 1} "
-                f"within {self.settings.timeout:g} s (or refused it: a position out of the "
-                f"robot's reach)"
-            )
-        return reply.body
+        return None if reply is None else reply.body
 
-    async def take_sample(self, t: int) -> float:
+    async def take_sample(self, t: int) -> float | None:
+        """The measurement here, or None: unanswered, or refused (a position or time the
+        field says this robot cannot be at, counted as ``refused``)."""
         body = await self._ask_field(MEASURE, t, {"position": tuple(self.position)})
-        return float(body["value"])
+        if body is not None and body["value"] is None:
+            self.transport.stats.refused += 1
+        return None if body is None else body["value"]
 
     async def update_voronoi(self, t: int) -> None:
         """Exchange positions with every live peer and recompute the cell."""
@@ -191,8 +183,9 @@ class Brain:
         members = self.transport.members(t)
         for j in members - self._members:  # a peer back from a restart has lost ours
             self.samples.sent.pop(j, None)
+            self.budget.forget(j)  # and sends its own again
         self._members = members
-        got = await self.transport.collect(STATE, t, 0, members, self.settings.timeout)
+        got = await self.patience.collect(STATE, t, 0, members, self.settings.timeout)
         with self.clock:
             self.positions = {self.id: self.position}
             self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
@@ -252,9 +245,11 @@ class Brain:
                     },
                 )
             )
-        got = await self.transport.collect(SAMPLES, t, 0, peers, self.settings.timeout)
+        got = await self.patience.collect(SAMPLES, t, 0, peers, self.settings.timeout)
         with self.clock:
             for msg in got.values():
+                if not self.budget.accept(msg):
+                    continue
                 body = msg.body
                 for k, (p, v) in enumerate(zip(body["points"], body["values"], strict=True)):
                     self.samples.add(np.asarray(p), v, own=False, key=(msg.t, msg.sender, k))
@@ -294,29 +289,37 @@ class Brain:
         if rounds == 0:
             return local
         return await average_consensus(
-            self.transport,
+            self.patience,
             t,
             local,
             self.neighbours,
             rounds,
             self.settings.gossip_timeout or self.settings.timeout,
             weighting=self.settings.consensus_weights,
+            bounds=contract.gossip_bounds(self.policy, self.view, local.size),
         )
 
     def move(self, decision: Decision) -> None:
-        """Apply the decision's control, or steer to its target (no target: hold here)."""
+        """Apply the decision's control, or steer to its target (no target: hold here).  A
+        control or state that is not finite (a solver's failure) is not applied: the robot
+        stops where it is, and it is counted as ``held``."""
         u = decision.u
         if u is None:
             goal = self.position if decision.target is None else decision.target
             u = self.mpc(self.state, self.grid.to_unit(goal))
         self.mode = decision.mode
-        self.state = self.dynamics.confine(self.dynamics.step(self.state, u))
+        state = self.dynamics.confine(self.dynamics.step(self.state, u))
+        if np.all(np.isfinite(u)) and np.all(np.isfinite(state)):
+            self.state = state
+        else:
+            self.state = np.concatenate([self.state[:2], np.zeros(2)])
+            self.transport.stats.held += 1
 
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
         if self.settings.found_rule == "paper" or decision.mode == contract.DECLARING_MODE:
             body = await self._ask_field(DETECT, t, {"position": tuple(self.position)})
-            if body["id"] is not None:
+            if body is not None and body["id"] is not None:
                 self.known.setdefault(int(body["id"]), tuple(body["position"]))
         ids = sorted(self.known)
         body: dict = {"ids": ids, "positions": [self.known[i] for i in ids]}
@@ -325,10 +328,13 @@ class Brain:
                 body["done"] = self.nothing_left()
         await self.transport.publish(Message(SOURCES, self.id, t, body=body))
         peers = set(self.positions) - {self.id}
-        got = await self.transport.collect(SOURCES, t, 0, peers, self.settings.timeout)
-        for msg in got.values():
-            for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
-                self.known.setdefault(int(i), tuple(p))
+        got = await self.patience.collect(SOURCES, t, 0, peers, self.settings.timeout)
+        claims = new_claims(got, self.known)
+        if claims:  # a peer's source counts once the field backs it
+            ids, positions = zip(*claims, strict=True)
+            body = await self._ask_field(CONFIRM, t, {"ids": ids, "positions": positions})
+            if body is not None:  # else asked again next iteration
+                adopt_backed(claims, body, self.known, self.transport.stats)
         # the swarm agrees it is done when every live robot said so for this iteration
         self._all_done = body.get("done", False) and all(
             got.get(j) is not None and got[j].body.get("done", False) for j in peers
@@ -376,8 +382,10 @@ class Brain:
         if asked == self._asked_status:
             return False
         body = await self._ask_field(STATUS, t, {"known": asked[0]})
+        if body is None:
+            return False  # asked again next iteration
         self._asked_status = asked
         return bool(body["all_found"])
 
 
-__all__ = ["Brain", "FieldUnavailable"]
+__all__ = ["Brain"]

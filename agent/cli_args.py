@@ -21,6 +21,7 @@ from fieldsim.cli_args import UsageError
 from fieldsim.paper import paper_trial
 from fieldsim.scenario import Scenario
 from swarm.link.loss import LossModel
+from swarm.wire.messages import MAX_ITERATIONS
 
 Assignments = list[tuple[str, str]]
 
@@ -140,8 +141,8 @@ def make_settings(
     """The robot settings and the policy's parameter overrides from -p, --found-rule and
     --stop (a shortcut wins over the same -p), both checked now: the policy is built once
     (with ``scenario``, which is None where the robots must not see the truth)."""
-    if args.max_iters < 1:
-        raise UsageError(f"--max-iters must be >= 1, got {args.max_iters}")
+    if not 1 <= args.max_iters <= MAX_ITERATIONS:
+        raise UsageError(f"--max-iters must be in [1, {MAX_ITERATIONS}], got {args.max_iters}")
     robot, policy = split_params(preset_assignments(args.preset) + list(args.param))
     if args.found_rule is not None:
         robot.append(("found_rule", args.found_rule))

@@ -25,6 +25,8 @@ from typing import Literal
 
 import numpy as np
 
+from agent.patience import Patience
+from agent.peer_checks import plausible_gossip
 from swarm.link.transport import Transport
 from swarm.wire.messages import CONSENSUS, InvalidMessage, Message, pack_array, unpack_array
 
@@ -53,7 +55,7 @@ WEIGHTINGS: dict[Weighting, Callable[[int, Mapping[int, int]], dict[int, float]]
 
 
 async def average_consensus(
-    transport: Transport,
+    transport: Transport | Patience,
     t: int,
     value: np.ndarray,
     neighbours: Collection[int],
@@ -62,6 +64,7 @@ async def average_consensus(
     *,
     round_offset: int = 0,
     weighting: Weighting = "metropolis",
+    bounds: np.ndarray | None = None,
 ) -> np.ndarray:
     """Run ``rounds`` gossip rounds of iteration ``t``; return the new value.
 
@@ -69,7 +72,8 @@ async def average_consensus(
     round is omitted for that round; a payload of another length counts as invalid and absent.
     Messages use r = round_offset + 1 .. round_offset + rounds, so several consensus phases
     can share one iteration t without their (kind, t, r) keys colliding.  ``weighting`` is
-    a name in :data:`WEIGHTINGS`.
+    a name in :data:`WEIGHTINGS`.  A neighbour's vector with an element beyond ``bounds``
+    (elementwise magnitudes) is implausible: dropped for that round, and counted.
     """
     me = transport.robot_id
     nbrs = tuple(sorted(set(neighbours) - {me}))
@@ -87,7 +91,8 @@ async def average_consensus(
             try:
                 heard[j] = unpack_array(got[j].body["values"], n=size)
             except InvalidMessage:
-                transport.stats.invalid += 1
+                transport.stats.reject(j, "invalid")
+        heard = plausible_gossip(heard, bounds, transport.stats)
         weights = WEIGHTINGS[weighting](degree, {j: got[j].body["degree"] for j in heard})
         step = np.zeros_like(x)
         for j, w in weights.items():  # ascending sender id: deterministic floating point

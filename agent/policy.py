@@ -207,6 +207,30 @@ def local_coefficients(policy: Policy, view: RobotView, t: int) -> np.ndarray | 
     return v
 
 
+GOSSIP_LIMIT = 1e12
+"""The largest magnitude of a gossiped element when a policy declares no bounds of its own:
+it only keeps a neighbour's arithmetic finite (a value of 1e308 overflowed the controller)."""
+
+
+def gossip_bounds(policy: Policy, view: RobotView, size: int) -> np.ndarray:
+    """The largest magnitude each element of a neighbour's gossip vector may take: the
+    policy's ``gossip_bounds(view)`` if it has that method (checked: ``size`` positive
+    numbers, else PolicyError), else :data:`GOSSIP_LIMIT` throughout."""
+    method = getattr(policy, "gossip_bounds", None)
+    if method is None:
+        return np.full(size, GOSSIP_LIMIT)
+    try:
+        bounds = np.asarray(method(view), dtype=float)
+    except (TypeError, ValueError):
+        bounds = np.empty(0)
+    if bounds.shape != (size,) or not np.all(bounds > 0) or np.isnan(bounds).any():
+        raise PolicyError(
+            f"policy {policy.name!r}: gossip_bounds() must return {size} positive numbers, "
+            f"one per gossiped element, got {_short(bounds)}"
+        )
+    return np.minimum(bounds, GOSSIP_LIMIT)
+
+
 def _short(value: Any) -> str:
     """``repr(value)`` cut to one short line, for an error message."""
     text = " ".join(repr(value).split())

@@ -27,7 +27,7 @@ import time
 
 from threadpoolctl import threadpool_limits
 
-from agent.brain import Brain, FieldUnavailable
+from agent.brain import Brain
 from agent.cli_args import (
     add_loss_arguments,
     add_run_arguments,
@@ -43,7 +43,12 @@ from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments,
 from fieldsim.scenario import ScenarioError
 from swarm import transports
 from swarm.cliutil import RunFailed, number, run_tool
-from swarm.link.transport import RobotSpec, SwarmIncomplete, TransportSetupError
+from swarm.link.transport import (
+    FieldUnavailable,
+    RobotSpec,
+    SwarmIncomplete,
+    TransportSetupError,
+)
 
 PROG = "dias-agent"
 
@@ -179,6 +184,7 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
                 policy,
                 settings,
                 args.seed,
+                scenario.sensor_range(),
             )
             await transport.publish(
                 start_event(
@@ -204,7 +210,10 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
                 f"finished after {iterations} iterations in {wall:.1f} s "
                 f"({(iterations - first) / wall:.1f} it/s); dropped {st.invalid} invalid, "
                 f"{st.forged} forged, {st.duplicates} duplicate, {st.out_of_window} out-of-window, "
-                f"{st.oversized} oversized and {st.overflow} overflow messages; "
+                f"{st.oversized} oversized, {st.overflow} overflow and {st.implausible} "
+                f"implausible messages and {st.unconfirmed} unconfirmed sources"
+                + (f" (by sender: {st.by_sender})" if st.by_sender else "")
+                + f"; {st.refused} measurements refused, {st.held} moves held; "
                 f"sources known: {sorted(brain.known)}"
             )
         return 0

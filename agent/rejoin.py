@@ -16,8 +16,7 @@ What its earlier life had gathered alone is gone with it.
 
 from __future__ import annotations
 
-from agent.brain import FieldUnavailable
-from swarm.link.transport import SwarmIncomplete, Transport
+from swarm.link.transport import FieldUnavailable, SwarmIncomplete, Transport
 from swarm.wire.geometry import Point
 from swarm.wire.messages import JOIN, LOCATE, STATE, Message
 

@@ -49,6 +49,8 @@ class Settings:
         "found_radius": "d, a source is found within this of it (m; default: the scenario's)",
         "timeout": "how long a robot waits for a peer in one phase (s)",
         "gossip_timeout": "how long it waits for a neighbour's gossip in one round (s)",
+        "peer_budget": "how long a robot waits for one peer in all of one iteration (s)",
+        "late_limit": "iterations in a row a peer may use up its budget before it is lost",
         "stop": "the run ends when every source is found (supervisor) or the robots agree (self)",
         "stop_beta": "self-stop: the UCB coefficient of 'nothing is left'",
         "stop_level": "self-stop: the residual's UCB must be below this everywhere",
@@ -68,6 +70,11 @@ class Settings:
     # how long it waits for a neighbour's gossip in one round (None: ``timeout``); over
     # a lossy link a lost gossip message is never resent, so this bounds what each costs
     gossip_timeout: float | None = None
+    # a slow or silent peer costs the others at most ``peer_budget`` seconds per iteration,
+    # and one that uses it all up in ``late_limit`` iterations in a row is treated as lost
+    # (it takes part again once it announces a join, as a restarted robot does)
+    peer_budget: float = 2.0
+    late_limit: int = 3
     # when the run ends: the supervisor says every source is found (the experiments'
     # stop), or the robots agree that nothing is left (``self``): in every cell, beyond
     # ``stop_radius`` of every declared source, every point is within ``stop_cover`` of a
@@ -87,7 +94,8 @@ class Settings:
         one_of("settings", "neighbours", self.neighbours, NEIGHBOURS)
         whole("settings", 0, MAX_CONSENSUS_ROUNDS, consensus_rounds=self.consensus_rounds)
         whole("settings", 3, 400, grid_size=self.grid_size)
-        positive("settings", timeout=self.timeout)
+        positive("settings", timeout=self.timeout, peer_budget=self.peer_budget)
+        whole("settings", 1, 10_000, late_limit=self.late_limit)
         one_of("settings", "stop", self.stop, STOPS)
         non_negative("settings", stop_beta=self.stop_beta, stop_radius=self.stop_radius)
         positive("settings", stop_level=self.stop_level, stop_cover=self.stop_cover)

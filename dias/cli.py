@@ -15,7 +15,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from agent.brain import FieldUnavailable
 from agent.cli_args import (
     Assignments,
     add_loss_arguments,
@@ -322,7 +321,7 @@ def sim_main(argv: list[str] | None = None) -> int:
                 if not args.no_wait:
                     view.wait_for_viewer()
             return run(args, scenario, (settings, params), out, loss, recording, failures, view)
-        except (FieldUnavailable, OSError) as e:
+        except OSError as e:
             raise RunFailed(f"run failed: {e}") from None
         finally:
             if view is not None:

@@ -105,7 +105,7 @@ class RunLog:
             except InvalidMessage:
                 return
             if isinstance(stats, dict):
-                self.traffic.setdefault(msg.sender, _counters(stats))
+                self.traffic.setdefault(msg.sender, _counters(stats, self.n_robots))
 
     @property
     def iterations_run(self) -> int:
@@ -178,11 +178,17 @@ class RunLog:
         return max(seen) + 1 if seen else 0
 
 
-def _counters(stats: dict) -> dict[str, int]:
-    """A robot's reported transport counters (swarm.link.transport.TransportStats), only the known
-    names and only non-negative ints, so a hostile report cannot bloat a result."""
-    return {
-        k: v
-        for k in TransportStats.__dataclass_fields__
-        if isinstance(v := stats.get(k), int) and not isinstance(v, bool) and 0 <= v < 2**63
-    }
+def _counters(stats: dict, n_robots: int) -> dict:
+    """A robot's reported transport counters (swarm.link.transport.TransportStats), only the
+    known names and only non-negative ints (``by_sender``: one per robot of the run), so a
+    hostile report cannot bloat a result."""
+    out: dict = {k: v for k in TransportStats.__dataclass_fields__ if _count(v := stats.get(k))}
+    senders = stats.get("by_sender")
+    if isinstance(senders, dict):
+        ids = {str(j): j for j in range(n_robots)}
+        out["by_sender"] = {ids[k]: v for k, v in sorted(senders.items()) if k in ids and _count(v)}
+    return out
+
+
+def _count(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63

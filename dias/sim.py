@@ -86,6 +86,7 @@ async def run_swarm(
     service = FieldService(scenario, seed)
     bus_loss = loss or LossModel()
     bus = MemoryBus(n, field_handler=service.handle, loss=bus_loss, bounds=scenario.map)
+    service.present = bus.alive  # a robot that left or died holds nobody's sensing back
     bus.observe(log)
     if on_iteration is not None:
 
@@ -94,10 +95,12 @@ async def run_swarm(
                 on_iteration(msg.t)
 
         bus.observe(progress)
-    brains = [
-        Brain(i, scenario.robot_starts[i], scenario.map, bus.endpoint(i), factory(), settings, seed)
-        for i in range(n)
-    ]
+    sensing = scenario.sensor_range()
+
+    def brain(robot: int, position: Point, endpoint: MemoryTransport) -> Brain:
+        return Brain(robot, position, scenario.map, endpoint, factory(), settings, seed, sensing)
+
+    brains = [brain(i, scenario.robot_starts[i], bus.endpoint(i)) for i in range(n)]
     name = policy if isinstance(policy, str) else brains[0].policy.name
     inputs = RunInputs(
         policy=name,
@@ -115,10 +118,7 @@ async def run_swarm(
             recorder(start_event(i, inputs))
     started = time.perf_counter()
 
-    def rebuild(robot: int, position: Point, endpoint: MemoryTransport) -> Brain:
-        return Brain(robot, position, scenario.map, endpoint, factory(), settings, seed)
-
-    final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, rebuild)
+    final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, brain)
     for i in range(n):
         if not bus.is_alive(i):
             continue  # killed: a dead process reports nothing

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import fieldsim.models as models
 from fieldsim.checks import Invalid, check_keys, number, pair
 from fieldsim.models import Field, FieldModel, Positioned
@@ -183,6 +185,21 @@ class Scenario:
     def field(self) -> Field:
         """The noise-free chemical field of this scenario: points (..., 2) -> values (...)."""
         return self.field_model.field(self.sources)
+
+    def sensor_range(self) -> tuple[float, float]:
+        """What a sensor on this map can read, as its data sheet would say: the noise-free
+        field's extremes (on a 129 x 129 grid and at the sources) widened by half their span
+        and by six noise deviations.  A robot drops a peer's sample outside it as implausible:
+        a broken sensor or a lie, never a reading."""
+        (x0, x1), (y0, y1) = self.map
+        gx, gy = np.meshgrid(np.linspace(x0, x1, 129), np.linspace(y0, y1, 129))
+        points = np.concatenate(
+            [np.column_stack([gx.ravel(), gy.ravel()]), [s.position for s in self.sources]]
+        )
+        values = np.asarray(self.field()(points), dtype=float)
+        lo, hi = float(values.min()), float(values.max())
+        margin = 0.5 * (hi - lo) + 6.0 * self.noise_std + 1e-9
+        return lo - margin, hi + margin
 
     def with_robots(self, n: int) -> Scenario:
         """Same scenario with only the first ``n`` robot starts (never invents starts)."""

@@ -14,26 +14,50 @@ missed a peer's declaration.  A robot uses it only to stop, never to decide.
 tells it where it is, where it last sensed, as a real robot's localisation would,
 and the swarm's latest iteration, so that it can announce when it joins in.
 
-The field is the physical world, so it refuses what the world would not allow
-(and counts it, in :attr:`FieldService.refused`):
+The field is the physical world, so it trusts no claimed time and refuses what
+the world would not allow (and counts it, in :attr:`FieldService.refused`):
 
 * a robot senses only where it is: each ``measure`` or ``detect`` must be at
   most ``max_step`` (a fraction of the map's larger side) per iteration from
   the robot's previous sensing position, starting from its scenario start,
   and never earlier in time than the last one (see :class:`Whereabouts`);
-* ``status`` answers only for source ids the field itself handed out by
-  ``detect`` in this run, so it reveals nothing the swarm did not find.
+* a robot's time runs at most ``max_lead`` iterations ahead of the swarm's (the
+  latest time any other robot still present asked for), so that a claimed
+  iteration cannot buy distance: a robot moves at most ``max_step`` per
+  iteration of the swarm, however fast it asks.
+
+A refused ``measure`` is answered with no value and a refused ``detect`` finds
+nothing, at once, so that a robot waits for nothing and carries on.  ``status``
+concerns only the asker's own ids the field handed out (an id it never handed
+out is simply not found), and ``confirm`` backs a source a peer declared only if
+the field handed out that id at that position: a robot adopts a peer's source
+only once the field backs it.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Collection, Iterable
 
 from fieldsim.scenario import Scenario
 from fieldsim.truth import GroundTruth
 from swarm.wire.geometry import Point
-from swarm.wire.messages import DETECT, FIELD, LOCATE, MEASURE, STATUS, Message, run_event
+from swarm.wire.messages import (
+    CONFIRM,
+    DETECT,
+    FIELD,
+    LOCATE,
+    MAX_T,
+    MEASURE,
+    STATUS,
+    Message,
+    run_event,
+)
 
+MAX_LEAD = 4
+"""How many iterations a robot's sensing time may run ahead of the swarm's: honest robots in
+lockstep are at most one apart (a ``detect`` at t counts as time t + 1, while a peer's last
+was its ``measure`` at t), and an inbox takes iterations up to 2 ahead."""
 MAX_STEP = 0.25
 """Default speed bound: a robot moves at most this fraction of the map's larger side per
 iteration.  The fastest step seen is 0.100 (gmes on hard4 trial 0), over two trials each of
@@ -50,16 +74,30 @@ class Whereabouts:
     one position, and between two times the robot moves at most ``step`` per iteration.
     """
 
-    def __init__(self, starts: tuple[Point, ...], step: float, slack: float) -> None:
+    def __init__(
+        self, starts: tuple[Point, ...], step: float, slack: float, lead: int = MAX_LEAD
+    ) -> None:
         self._last: dict[int, tuple[int, Point]] = {i: (0, p) for i, p in enumerate(starts)}
+        # the latest time each robot asked to sense at, granted or not: the swarm's clock.
+        # A refusal still moves it on, so robots refused alike cannot hold each other back,
+        # and a robot's claims only ever loosen the others, never itself.
+        self._claimed: dict[int, int] = dict.fromkeys(self._last, 0)
         self.step = step
         self.slack = slack
+        self.lead = lead
 
-    def allow(self, robot: int, when: int, where: Point) -> bool:
-        """Whether robot ``robot`` may sense at ``where`` at time ``when``; if so, it is
-        recorded there."""
+    def allow(self, robot: int, when: int, where: Point, others: Iterable[int] = ()) -> bool:
+        """Whether robot ``robot`` may sense at ``where`` at time ``when``, at most
+        :attr:`lead` ahead of the latest time the robots ``others`` asked for (none, or
+        none known since a restart: no bound); if so, it is recorded there."""
         last = self._last.get(robot)
-        if last is None or when < last[0]:
+        if last is None:
+            return False
+        self._claimed[robot] = max(when, self._claimed.get(robot, when))
+        if when < last[0]:
+            return False
+        swarm = [self._claimed[j] for j in others if j != robot and j in self._claimed]
+        if swarm and when > max(swarm) + self.lead:
             return False
         if math.dist(where, last[1]) > self.step * (when - last[0]) + self.slack:
             return False
@@ -91,10 +129,11 @@ class Whereabouts:
                 raise ValueError(f"sensed: robot {key}: expected [iteration, [x, y]] on the map")
             last[int(key)] = (entry[0], (float(entry[1][0]), float(entry[1][1])))
         self._last = last
+        self._claimed = {}  # where the swarm has got to since is not known: robots tell
 
 
 def _is_int(v: object, lo: int) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool) and lo <= v < 2**62
+    return isinstance(v, int) and not isinstance(v, bool) and lo <= v <= MAX_T
 
 
 def _in(v: object, lo: float, hi: float) -> bool:
@@ -102,14 +141,32 @@ def _in(v: object, lo: float, hi: float) -> bool:
 
 
 class FieldService:
-    """Request handler over a :class:`GroundTruth`."""
+    """Request handler over a :class:`GroundTruth`.
 
-    def __init__(self, scenario: Scenario, seed: int, max_step: float = MAX_STEP) -> None:
+    ``present`` says which robots are still in the run (default: all); the host sets it
+    (the memory bus's live robots, the Zenoh field's liveliness), and a robot's time may
+    lead only theirs."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int,
+        max_step: float = MAX_STEP,
+        max_lead: int = MAX_LEAD,
+        present: Callable[[], Collection[int]] | None = None,
+    ) -> None:
         if isinstance(max_step, bool) or not (0 < max_step < math.inf):
             raise ValueError(f"--max-step must be a number > 0, got {max_step}")
+        if not _is_int(max_lead, 1) or max_lead > 1000:
+            raise ValueError(f"--max-lead must be an integer in [1, 1000], got {max_lead}")
         self.truth = GroundTruth(scenario, seed)
         side = max(hi - lo for lo, hi in scenario.map)
-        self.whereabouts = Whereabouts(scenario.robot_starts, max_step * side, 1e-9 * side)
+        self.tolerance = 1e-9 * side
+        self.whereabouts = Whereabouts(
+            scenario.robot_starts, max_step * side, self.tolerance, max_lead
+        )
+        everyone = frozenset(range(scenario.n_robots))
+        self.present: Callable[[], Collection[int]] = present or (lambda: everyone)
         self.issued: set[int] = set()  # source ids handed out by detect
         self.requests = 0
         self.refused = 0
@@ -132,27 +189,33 @@ class FieldService:
         self.whereabouts.restore(memory["sensed"], self.truth.scenario.map)
         self.issued = set(issued)
 
-    def _allowed(self, msg: Message) -> bool:
-        if msg.kind in (MEASURE, DETECT):
-            when = msg.t + (msg.kind == DETECT)
-            return self.whereabouts.allow(msg.sender, when, msg.body["position"])
-        if msg.kind == STATUS:
-            return set(msg.body["known"]) <= self.issued
-        return True
+    def _reachable(self, msg: Message) -> bool:
+        """Whether the robot can be where it says at the time it says (counted if not)."""
+        when = msg.t + (msg.kind == DETECT)
+        if self.whereabouts.allow(msg.sender, when, msg.body["position"], self.present()):
+            return True
+        self.refused += 1
+        return False
+
+    def _backed(self, source: int, where: Point) -> bool:
+        """Whether the field handed out ``source`` and it is at ``where``."""
+        return source in self.issued and (
+            math.dist(where, self.truth.scenario.sources[source].position) <= self.tolerance
+        )
 
     def handle(self, msg: Message) -> Message | None:
-        """Reply to a validated request message; None for a kind it does not serve or a
-        request the world refuses (counted in :attr:`refused`)."""
+        """Reply to a validated request message (None for a kind it does not serve).  A
+        request the world refuses is answered with nothing sensed, and counted in
+        :attr:`refused`."""
         self.requests += 1
-        if not self._allowed(msg):
-            self.refused += 1
-            return None
         body = msg.body
         if msg.kind == MEASURE:
-            value = self.truth.measure(body["position"], msg.sender, msg.t)
+            value = None
+            if self._reachable(msg):
+                value = self.truth.measure(body["position"], msg.sender, msg.t)
             reply: dict = {"value": value}
         elif msg.kind == DETECT:
-            found = self.truth.detect(body["position"])
+            found = self.truth.detect(body["position"]) if self._reachable(msg) else None
             if found is not None:
                 self.issued.add(found[0])
             reply = (
@@ -161,7 +224,12 @@ class FieldService:
                 else {"id": found[0], "position": found[1]}
             )
         elif msg.kind == STATUS:
-            reply = {"all_found": self.truth.all_found(sorted(self.issued))}
+            own = sorted(set(body["known"]) & self.issued)
+            reply = {"all_found": self.truth.all_found(own)}
+        elif msg.kind == CONFIRM:
+            pairs = zip(body["ids"], body["positions"], strict=True)
+            backed = sorted({(i, p) for i, p in pairs if self._backed(i, p)})
+            reply = {"ids": [i for i, _ in backed], "positions": [p for _, p in backed]}
         elif msg.kind == LOCATE:
             reply = {
                 "position": self.whereabouts.last(msg.sender)[1],

@@ -33,7 +33,7 @@ from fieldsim.cli_args import (
     load_scenario,
 )
 from fieldsim.scenario import ScenarioError, fingerprint, load_json
-from fieldsim.service import MAX_STEP, FieldService, scenario_event
+from fieldsim.service import MAX_LEAD, MAX_STEP, FieldService, scenario_event
 from swarm.cliutil import UsageError, one_line, run_tool, write_new
 from swarm.net import pki
 from swarm.net.zsession import (
@@ -51,6 +51,9 @@ from swarm.wire.codec import decode, encode
 from swarm.wire.messages import REQUEST_KINDS, SIZE_CAPS, InvalidMessage
 
 PROG = "dias-fieldsim"
+IDLE_S = 10.0
+"""A robot that has asked the field nothing for this long (seconds) no longer holds the
+others' sensing back (:data:`fieldsim.service.MAX_LEAD`); its next request counts it in."""
 SAVE_EVERY_S = 0.25
 """How stale the remembered whereabouts may be (seconds); new source ids are saved at once."""
 
@@ -77,6 +80,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="the robots' speed bound: a robot senses at most F times the map's larger side "
         f"from where it last sensed, per iteration; farther requests are refused (default "
         f"{MAX_STEP:g})",
+    )
+    p.add_argument(
+        "--max-lead",
+        type=int,
+        default=MAX_LEAD,
+        metavar="N",
+        help="how many iterations a robot's sensing may run ahead of the other robots' latest "
+        f"(those present: not left, and heard from in the last {IDLE_S:g} s); requests "
+        f"further ahead are refused (default {MAX_LEAD})",
     )
     p.add_argument(
         "--memory",
@@ -118,6 +130,30 @@ class FieldServer:
         self.forged = 0
         self._lock = threading.Lock()
         self._declared: list = []
+        self.gone: set[int] = set()  # robots that joined and left (their token went)
+        self._started = time.monotonic()
+        self._heard: dict[int, float] = {}  # robot -> when it last asked or joined
+        service.present = self.present
+
+    def present(self) -> list[int]:
+        """The robots whose time the others may lead (called under the lock): every robot
+        except those that left and those silent for :data:`IDLE_S` (a robot stalled or
+        cut off must not hold the swarm's sensing back)."""
+        now = time.monotonic()
+        return [
+            j
+            for j in range(self.n_robots)
+            if j not in self.gone and now - self._heard.get(j, self._started) < IDLE_S
+        ]
+
+    def joined(self, robot: int, put: bool) -> None:
+        """A robot's liveliness token came (it counts again) or went (it left)."""
+        with self._lock:
+            if put:
+                self.gone.discard(robot)
+                self._heard[robot] = time.monotonic()
+            else:
+                self.gone.add(robot)
 
     def _handler(self, kind: str):
         def on_query(query: zenoh.Query) -> None:
@@ -136,11 +172,12 @@ class FieldServer:
                 self._reject(query, "forged request: the key names another robot", forged=True)
                 return
             with self._lock:
+                self._heard[msg.sender] = time.monotonic()
                 reply = self.service.handle(msg)
-                if reply is not None and self.memory is not None:
+                if self.memory is not None:
                     self.memory.save(self.service)
-            if reply is None:
-                query.reply_err(b"refused: not where that robot can be")
+            if reply is None:  # a kind the service does not serve: a bug, not input
+                query.reply_err(b"not served")
                 return
             query.reply(query.key_expr, encode(reply), encoding=ENCODING)
 
@@ -255,7 +292,7 @@ async def serve(args: argparse.Namespace) -> int:
     if args.found_radius is not None:
         scenario = scenario.with_found_radius(args.found_radius)
     keys.check_run_name(args.run)
-    service = FieldService(scenario, args.seed, args.max_step)  # checks --max-step first
+    service = FieldService(scenario, args.seed, args.max_step, args.max_lead)  # checks both
     memory = None if args.memory is None else FieldMemory(args.memory, args.run, service)
     resumed = memory is not None and memory.load(service)
     config = config_from_args(args, pki.FIELD_IDENTITY)
@@ -273,6 +310,7 @@ async def serve(args: argparse.Namespace) -> int:
         who = keys.parse_alive(key)
         if not isinstance(who, int):
             return
+        server.joined(who, put)
         if put:
             seen.add(who)
             alive.add(who)
@@ -304,7 +342,7 @@ async def serve(args: argparse.Namespace) -> int:
         print(
             f"{PROG}: answered {server.service.requests} requests for {len(seen)} robots; "
             f"dropped {server.invalid} invalid, {server.forged} forged and "
-            f"{server.service.refused} refused (out of reach or ids not found)",
+            f"{server.service.refused} refused (out of reach or ahead of the swarm)",
             file=sys.stderr,
         )
     return 0

@@ -23,3 +23,12 @@ def ask(service, kind: str, robot: int, t: int, **body):
     from swarm.wire.messages import Message
 
     return service.handle(Message(kind, robot, t, body=body))
+
+
+def granted(service, kind: str, robot: int, t: int, **body) -> bool:
+    """Whether ``service`` let ``robot`` sense (measure or detect) as asked: a refusal is
+    answered with nothing sensed, and counted."""
+    before = service.refused
+    reply = ask(service, kind, robot, t, **body)
+    assert reply is not None and reply.kind == f"{kind}_reply"  # every request is answered
+    return service.refused == before

@@ -40,7 +40,7 @@ from agent.estimate.grid import Grid
 from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.peaks import authors_peaks, candidate_peaks
 from agent.params import finite, non_negative, one_of, positive, whole
-from agent.policy import Decision, RobotView, TargetProvider
+from agent.policy import GOSSIP_LIMIT, Decision, RobotView, TargetProvider
 
 
 @lru_cache(maxsize=8)
@@ -272,6 +272,14 @@ class DiasPolicy:
         else:  # a probability density: clipped at zero and normalised
             i_k = density_coefficients(np.maximum(self.eid(view), 0.0), self.grid_basis)
         return np.concatenate([c_k, i_k])
+
+    def gossip_bounds(self, view: RobotView) -> np.ndarray:
+        """What the gossiped (c_k, I_k) can take: a coefficient of the orthonormal basis of
+        a distribution or a time average is at most 1 / h_k in magnitude (|cos| <= 1);
+        the authors' unnormalised I_k has no such bound (agent.policy.GOSSIP_LIMIT)."""
+        limit = (1.0 + 1e-9) / self.basis.h
+        i_limit = limit if self.eid_scaling == "density" else np.full(self.n, GOSSIP_LIMIT)
+        return np.concatenate([limit, i_limit])
 
     # -- the hybrid controller ---------------------------------------------------
     def decide(self, view: RobotView, t: int, averaged: np.ndarray | None) -> Decision:

@@ -23,7 +23,7 @@ from swarm.link.loss import LossModel
 from swarm.link.transport import TransportStats
 from swarm.wire.codec import decode
 from swarm.wire.geometry import Bounds
-from swarm.wire.keys import check_run_name, check_topic, kind_of
+from swarm.wire.keys import check_run_name, check_topic, kind_of, sender_of
 from swarm.wire.messages import JOIN, REPLY_OF, REQUEST_KINDS, SIZE_CAPS, InvalidMessage, Message
 
 NEVER = 2**63
@@ -52,11 +52,11 @@ class Endpoint:
         self._joins: dict[int, int] = {}  # robot -> first iteration it takes part in again
         self.running = False  # the swarm has formed (or we rejoined it): a robot gone is lost
 
-    def _decode(self, data: bytes) -> Message | None:
+    def _decode(self, data: bytes, sender: int | None = None) -> Message | None:
         try:
             return decode(data, bounds=self.bounds, n_robots=self.n_robots)
         except InvalidMessage:
-            self.stats.invalid += 1
+            self.stats.reject(sender, "invalid")
             return None
 
     def _reply(self, request: Message, data: bytes) -> Message | None:
@@ -80,21 +80,22 @@ class Endpoint:
     def _receive(self, key: str, data: bytes) -> None:
         """File a payload that came on ``key``: dropped and counted if it is over its kind's
         cap, invalid, or not what its key says (forged)."""
+        sender = sender_of(self.run, key, self.n_robots)
         if len(data) > SIZE_CAPS.get(kind_of(self.run, key), 0):
-            self.stats.oversized += 1
+            self.stats.reject(sender, "oversized")
             return
-        msg = self._decode(data)
+        msg = self._decode(data, sender)
         if msg is None:
             return
         if msg.sender == self.robot_id or not check_topic(self.run, key, msg):
             # a robot never hears itself: a message in its name is someone else's
-            self.stats.forged += 1
+            self.stats.reject(sender, "forged")
             return
         if msg.kind == JOIN:
             self._joins[msg.sender] = msg.t
             return
         if self.inbox.is_ahead(msg.t):  # before the loss rule, which may follow a chain to t
-            self.stats.out_of_window += 1
+            self.stats.reject(sender, "out_of_window")
             return
         if self.loss.keep(msg.sender, self.robot_id, msg.kind, msg.t, msg.r):
             self.inbox.put(msg)
@@ -121,6 +122,12 @@ class Endpoint:
         self.running = True
 
     async def collect(
-        self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float
+        self,
+        kind: str,
+        t: int,
+        r: int,
+        peers: Iterable[int],
+        timeout: float,
+        patience: dict[int, float] | None = None,
     ) -> dict[int, Message]:
-        return await self.inbox.gather(kind, t, r, peers, timeout, alive=self.alive)
+        return await self.inbox.gather(kind, t, r, peers, timeout, self.alive, patience)

@@ -76,15 +76,15 @@ class Inbox:
         """Bucket to store into, or None (counted) if the entry is a duplicate, too late or
         too far ahead."""
         if self.is_ahead(key[1]):
-            self.stats.out_of_window += 1
+            self.stats.reject(sender, "out_of_window")
             return None
         bucket = self._buckets.get(key)
         if bucket is not None and sender in bucket:
-            self.stats.duplicates += 1
+            self.stats.reject(sender, "duplicates")
             return None
         if self._is_stale(key[1]) or sender in self._collected.get(key, ()):
             # Too old, or a peer whose collect already gave up on it: useless now.
-            self.stats.stale += 1
+            self.stats.reject(sender, "stale")
             return None
         if bucket is None:
             bucket = self._buckets[key] = {}
@@ -152,17 +152,28 @@ class Inbox:
         peers: Iterable[int],
         timeout: float,
         alive: Callable[[], Collection[int]] | None = None,
+        patience: dict[int, float] | None = None,
     ) -> dict[int, Message]:
         """Wait until each peer has a message, a tombstone, or is not in ``alive()``, or until
         ``timeout`` seconds; return the peers' messages ordered by sender id.
 
-        ``owner`` is never waited for (a robot does not receive its own broadcast).
+        ``patience``, in: the most seconds to wait for each peer in it; out: what each
+        awaited peer cost (0 if its message was already there, else the wait until it came,
+        was known gone or was given up), so that a caller can give a slow peer a budget
+        across phases.  ``owner`` is never waited for (a robot does not
+        receive its own broadcast).
         """
         key = (kind, t, r)
         wanted = frozenset(peers) - {self.owner}
         self._advance(t)
         loop = asyncio.get_running_loop()
-        deadline = loop.time() + max(0.0, timeout)
+        start = loop.time()
+        deadline = start + max(0.0, timeout)
+        give_up = {
+            p: min(deadline, start + max(0.0, (patience or {}).get(p, timeout))) for p in wanted
+        }
+        cost: dict[int, float] = {}  # peer -> seconds until it was heard, known gone or given up
+        gave_up = waited = False
         event = asyncio.Event()
         self._waiters.setdefault(key, set()).add(event)
         try:
@@ -170,13 +181,17 @@ class Inbox:
                 event.clear()
                 bucket = self._buckets.get(key, {})
                 live = None if alive is None else alive()
-                if all(p in bucket or (live is not None and p not in live) for p in wanted):
+                now = loop.time() if waited else start
+                for p in wanted - cost.keys():
+                    heard = p in bucket or (live is not None and p not in live)
+                    if heard or now >= give_up[p]:
+                        cost[p] = now - start
+                        gave_up = gave_up or not heard
+                if len(cost) == len(wanted):
                     break
-                remaining = deadline - loop.time()
-                if remaining <= 0:
-                    self.stats.timeouts += 1
-                    break
-                # On timeout the loop re-checks once more, then counts the timeout.
+                remaining = min(give_up[p] for p in wanted - cost.keys()) - now
+                # On timeout the loop re-checks once more, then gives up.
+                waited = True
                 with contextlib.suppress(asyncio.TimeoutError):
                     await asyncio.wait_for(event.wait(), remaining)
         finally:
@@ -184,6 +199,9 @@ class Inbox:
             waiters.discard(event)
             if not waiters:
                 del self._waiters[key]
+        self.stats.timeouts += gave_up
+        if patience is not None:
+            patience.update(cost)
         self._collected[key] = self._collected.get(key, frozenset()) | wanted
         bucket = self._buckets.get(key, {})
         # counted here, not on arrival: a robot is sent messages it never waits for (a

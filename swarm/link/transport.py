@@ -33,8 +33,22 @@ class TransportStats:
     stale: int = 0  # too old, or arrived after its (kind, t, r) was collected without it
     out_of_window: int = 0  # too far ahead of the latest collected iteration
     timeouts: int = 0  # collects/requests that hit their deadline
+    refused: int = 0  # own measurements the field refused (out of reach, or ahead of the swarm)
+    unconfirmed: int = 0  # sources a peer declared that the field did not back
+    implausible: int = 0  # peer data beyond what the world allows: values, counts (dropped)
+    held: int = 0  # iterations whose control was not finite: the robot held its position
+    late: int = 0  # iterations in which a peer used up its waiting budget (agent.patience)
+    given_up: int = 0  # peers treated as lost for being late iteration after iteration
+    by_sender: dict[int, int] = field(default_factory=dict)  # messages dropped, per sender
 
-    def as_dict(self) -> dict[str, int]:
+    def reject(self, sender: int | None, reason: str) -> None:
+        """Count one dropped message under ``reason`` (a counter's name) and, if it is
+        known, its sender."""
+        setattr(self, reason, getattr(self, reason) + 1)
+        if sender is not None:
+            self.by_sender[sender] = self.by_sender.get(sender, 0) + 1
+
+    def as_dict(self) -> dict:
         return asdict(self)
 
 
@@ -57,6 +71,11 @@ class TransportSetupError(RuntimeError):
 
 class RobotIdTaken(TransportSetupError):
     """Another live process already holds this robot id (bad input)."""
+
+
+class FieldUnavailable(RuntimeError):
+    """The field (the world a simulated robot senses) is gone, or did not answer a robot
+    that cannot start without it."""
 
 
 class SwarmIncomplete(RuntimeError):
@@ -104,17 +123,26 @@ class Transport(Protocol):
         ...
 
     async def collect(
-        self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float
+        self,
+        kind: str,
+        t: int,
+        r: int,
+        peers: Iterable[int],
+        timeout: float,
+        patience: dict[int, float] | None = None,
     ) -> dict[int, Message]:
         """Messages of ``kind`` for (t, r) from ``peers``, addressed to us or broadcast.
 
         Returns once every peer is heard, known lost or dead, or after ``timeout`` seconds;
-        ordered by sender id so callers iterate deterministically.
+        ordered by sender id so callers iterate deterministically.  ``patience`` (see
+        :meth:`swarm.link.inbox.Inbox.gather`): in, the most seconds to wait for each peer;
+        out, what each cost.
         """
         ...
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
-        """Query the field server (measure/detect/status/locate); None on timeout or no server."""
+        """Query the field server (measure/detect/status/confirm/locate); None on timeout or
+        no server, :class:`FieldUnavailable` if a networked field is gone for good."""
         ...
 
     def alive(self) -> frozenset[int]:
@@ -128,4 +156,8 @@ class Transport(Protocol):
 
     def resume_at(self, t: int) -> None:
         """Take part from iteration ``t`` of a running swarm (a restarted robot's rejoin)."""
+        ...
+
+    def lost(self, robot: int) -> None:
+        """Count ``robot`` out of the running swarm until it announces a ``join``."""
         ...

@@ -124,10 +124,12 @@ class Intake:
         handle: Callable[[str, bytes], Any],
         stats: TransportStats,
         max_pending: int = MAX_PENDING_BYTES,
+        sender_of: Callable[[str], int | None] = lambda key: None,
     ) -> None:
         self.loop = loop
         self.handle = handle
         self.stats = stats
+        self.sender_of = sender_of  # who a key names, to count a drop against
         self.max_pending = max_pending
         self.pending = 0
         self._lock = threading.Lock()
@@ -136,11 +138,9 @@ class Intake:
         def on_sample(sample: zenoh.Sample) -> None:
             n = len(sample.payload)
             with self._lock:
-                if n > max_bytes:
-                    self.stats.oversized += 1
-                    return
-                if self.pending + n > self.max_pending:
-                    self.stats.overflow += 1
+                if n > max_bytes or self.pending + n > self.max_pending:
+                    reason = "oversized" if n > max_bytes else "overflow"
+                    self.stats.reject(self.sender_of(str(sample.key_expr)), reason)
                     return
                 self.pending += n
             call_on_loop(self.loop, self._deliver, str(sample.key_expr), sample.payload.to_bytes())

@@ -36,7 +36,13 @@ import zenoh
 
 from swarm.link.endpoint import Endpoint
 from swarm.link.loss import LossModel
-from swarm.link.transport import RobotIdTaken, RobotSpec, SwarmIncomplete, missing_parts
+from swarm.link.transport import (
+    FieldUnavailable,
+    RobotIdTaken,
+    RobotSpec,
+    SwarmIncomplete,
+    missing_parts,
+)
 from swarm.net import pki
 from swarm.net.zsession import (
     ENCODING,
@@ -157,7 +163,12 @@ class ZenohTransport(Endpoint):
         :attr:`id_taken` before we claim it.
         """
         loop = asyncio.get_running_loop()
-        intake = Intake(loop, self._receive, self.stats)
+        intake = Intake(
+            loop,
+            self._receive,
+            self.stats,
+            sender_of=lambda key: keys.sender_of(self.run, key, self.n_robots),
+        )
         for kind in PEER_KINDS:
             self._declared.append(
                 self.session.declare_subscriber(
@@ -256,14 +267,18 @@ class ZenohTransport(Endpoint):
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
         """Ask the field; while it is away (its token gone: killed, or restarting), wait
-        for it to come back, up to ``field_wait`` seconds in all, and ask again.  A
-        request the field refuses, or one that goes unanswered while the field is there,
-        is None at once."""
+        for it to come back, up to ``field_wait`` seconds in all (then
+        :class:`FieldUnavailable`), and ask again.  A request that goes unanswered while
+        the field is there is None."""
         if msg.kind not in REQUEST_KINDS:
             raise ValueError(f"{msg.kind!r} is not a request kind")
         deadline = time.monotonic() + self.field_wait
         while True:
-            await self._wait_for(lambda: self.field_alive, deadline - time.monotonic())
+            if not await self._wait_for(lambda: self.field_alive, deadline - time.monotonic()):
+                raise FieldUnavailable(
+                    f"robot {self.robot_id}: the field has been gone for {self.field_wait:g} s "
+                    "(dias-agent --field-wait)"
+                )
             reply = await self._query(msg, timeout)
             if reply is not None or time.monotonic() >= deadline:
                 return reply

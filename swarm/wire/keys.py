@@ -12,8 +12,8 @@ key                                         what
 ``dias/<run>/robot/<id>/join``              robot ``<id>``, restarted, takes part again
                                             from the message's iteration
 ``dias/<run>/field/run``                    the scenario, published by the field
-``dias/<run>/field/<request>/<id>``         robot ``<id>``'s measure, detect, status or
-                                            locate query to the field
+``dias/<run>/field/<request>/<id>``         robot ``<id>``'s measure, detect, status,
+                                            confirm or locate query to the field
 ``dias/<run>/field/info``                   the field's status for the supervisor, JSON
 ``dias/<run>/alive/<id>``                   liveliness token of robot ``<id>``
 ``dias/<run>/alive/field``                  liveliness token of the field
@@ -83,6 +83,14 @@ def kind_of(run: str, key: str) -> str:
     if len(rest) >= 3 and rest[0] == "robot":
         return rest[2]
     return rest[1] if len(rest) == 2 and rest[0] == "field" else ""
+
+
+def sender_of(run: str, key: str, n_robots: int) -> int | None:
+    """The robot a published key of ``run`` names (None if none of ``0..n_robots-1``): who
+    sent it, as far as the access rules are concerned."""
+    head = f"{prefix(run)}/robot/"
+    tail = key[len(head) :].split("/", 1)[0] if key.startswith(head) else ""
+    return int(tail) if tail.isdigit() and len(tail) <= 6 and int(tail) < n_robots else None
 
 
 def check_topic(run: str, key: str, msg: Message) -> bool:

@@ -35,6 +35,9 @@ DETECT = "detect"
 DETECT_REPLY = "detect_reply"
 STATUS = "status"
 STATUS_REPLY = "status_reply"
+CONFIRM = "confirm"
+"""A robot asks the field whether sources its peers declared are real before it adopts them."""
+CONFIRM_REPLY = "confirm_reply"
 LOCATE = "locate"
 LOCATE_REPLY = "locate_reply"
 JOIN = "join"
@@ -52,6 +55,7 @@ REPLY_OF: dict[str, str] = {
     MEASURE: MEASURE_REPLY,
     DETECT: DETECT_REPLY,
     STATUS: STATUS_REPLY,
+    CONFIRM: CONFIRM_REPLY,
     LOCATE: LOCATE_REPLY,
 }
 """Request kind -> reply kind; requests go to the field server, replies come only from it."""
@@ -76,6 +80,8 @@ SIZE_CAPS: dict[str, int] = {
     ESTIMATE: 4096 * _KIB,
     RUN: 64 * _KIB,
     **{kind: 1 * _KIB for kind in (*REPLY_OF, *REPLY_OF.values())},
+    CONFIRM: 64 * _KIB,  # as many ids as a sources message
+    CONFIRM_REPLY: 64 * _KIB,
 }
 """Largest encoded message of each kind a receiver reads; larger ones are dropped unread.
 
@@ -86,7 +92,10 @@ MAX_MESSAGE_BYTES = max(SIZE_CAPS.values())
 MAX_STR = 64
 MAX_ROUND = 1023
 """Largest round index r: with rounds unbounded, one iteration could fill an inbox."""
-_MAX_INT = 2**63 - 1  # t/r/ids must fit a signed 64-bit int (loss-model hash, msgpack)
+_MAX_INT = 2**63 - 1  # ids must fit a signed 64-bit int (loss-model hash, msgpack)
+MAX_ITERATIONS = 1_000_000  # the longest run (--max-iters): 9 hours at 30 iterations a second
+MAX_T = 10 * MAX_ITERATIONS
+"""The latest iteration a message may name, beyond any run: an absurd time is invalid."""
 
 
 class InvalidMessage(ValueError):
@@ -127,6 +136,9 @@ class FieldSpec:
     absent_ok: bool = False  # may be left out (a later addition that older senders lack)
 
 
+CONFIRM_BODY = {"ids": FieldSpec("ints", min=0), "positions": FieldSpec("points", same_len="ids")}
+"""Source claims: ids and where they are."""
+
 SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     STATE: {
         "position": FieldSpec("point"),
@@ -156,7 +168,7 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
         "consensus": FieldSpec("f64bytes", absent_ok=True),  # the vector after t_c rounds
     },
     MEASURE: {"position": FieldSpec("point")},
-    MEASURE_REPLY: {"value": FieldSpec("float")},
+    MEASURE_REPLY: {"value": FieldSpec("float", optional=True)},  # None: refused
     DETECT: {"position": FieldSpec("point")},
     DETECT_REPLY: {
         "id": FieldSpec("int", optional=True, min=0),
@@ -164,6 +176,8 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     },
     STATUS: {"known": FieldSpec("ints", min=0)},
     STATUS_REPLY: {"all_found": FieldSpec("bool")},
+    CONFIRM: CONFIRM_BODY,
+    CONFIRM_REPLY: CONFIRM_BODY,  # the claims the field backs
     LOCATE: {},
     # where the robot last sensed (its start if never), and the swarm's latest iteration
     LOCATE_REPLY: {"position": FieldSpec("point"), "t": FieldSpec("int", min=0)},
@@ -297,7 +311,7 @@ def validate(msg: Message, *, bounds: Bounds | None = None, n_robots: int | None
     sender = _int(msg.sender, "sender", FIELD, hi)
     if kind != RUN and (kind in REPLY_KINDS) != (sender == FIELD):
         raise InvalidMessage("sender: replies come from the field server, all else from robots")
-    t = _int(msg.t, "t", 0)
+    t = _int(msg.t, "t", 0, MAX_T)
     r = _int(msg.r, "r", 0, MAX_ROUND)
     to = None if msg.to is None else _int(msg.to, "to", FIELD, hi)
     if to is None and kind in ADDRESSED_KINDS:

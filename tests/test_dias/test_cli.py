@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-from agent.brain import FieldUnavailable
 from dias import cli
 from dias.cli import sim_main
 from fieldsim import paper_trial
@@ -199,7 +198,7 @@ def test_missing_file_in_a_real_process(tmp_path: Path) -> None:
     ("error", "status", "message"),
     [
         (KeyboardInterrupt(), 130, "dias-sim: interrupted"),
-        (FieldUnavailable("robot 0: the field did not answer"), 1, "did not answer"),
+        (OSError(28, "No space left on device"), 1, "run failed: [Errno 28] No space left"),
     ],
 )
 def test_runtime_failures(monkeypatch, capsys, tmp_path: Path, error, status, message) -> None:

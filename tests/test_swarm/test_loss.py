@@ -138,18 +138,18 @@ def test_processes_lose_what_the_in_process_swarm_loses(tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_a_robot_that_missed_the_last_declaration_stops_one_iteration_later() -> None:
+def test_a_robot_that_missed_the_last_declaration_searches_on_without_waiting() -> None:
     """Sources messages lost at 50%: some robot misses the declaration that completed the
-    search.  The supervisor answers for the whole swarm, and a robot asks again when a peer
-    leaves, so it stops at the next iteration instead of searching on alone; nobody waits
-    out a deadline on the way."""
+    search.  The supervisor answers only for the asker's own ids (a robot learns nothing
+    of the swarm's progress from it), so that robot searches on alone until it finds the
+    rest itself, and never waits out a deadline for the peers that left."""
     loss = LossModel(p=0.5, seed=3, kinds=frozenset({"consensus", "state", "samples", "sources"}))
     uneven = 0
     for trial in range(3):
         r = simulate(paper_trial("paper3", trial), max_iters=200, loss=loss)
         lengths = [len(tr) - 1 for tr in r["trajectories"]]  # iterations each robot ran
-        assert r["all_found"] and max(lengths) - min(lengths) <= 1, (trial, lengths)
-        uneven += max(lengths) > min(lengths)
-        assert r["iterations_run"] <= r["iterations"] + 1
+        assert r["all_found"] and min(lengths) == r["iterations"], (trial, lengths)
+        assert r["iterations_run"] == max(lengths) < 200  # the last one found them itself
+        uneven += max(lengths) > r["iterations"] + 1
         assert all(c["timeouts"] == 0 for c in r["traffic"].values())
     assert uneven >= 1  # the case happened: some robot did miss the last declaration

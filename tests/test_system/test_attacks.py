@@ -26,7 +26,7 @@ from dias.mcaplog import McapLog, read_mcap
 from swarm.ports import free_ports
 from swarm.wire import keys
 from swarm.wire.codec import decode, encode
-from swarm.wire.messages import Message
+from swarm.wire.messages import MAX_T, Message
 
 pytestmark = [pytest.mark.processes]
 
@@ -185,7 +185,7 @@ def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memo
         if enc == "msgpack" and (m := decode(d)).kind == "estimate"
     )
     attacks = {
-        "far-future": ([Message("state", 1, 2**62, body=STATE_BODY)], True),
+        "far-future": ([Message("state", 1, MAX_T, body=STATE_BODY)], True),
         "estimate-1e6": ([Message("estimate", 1, 10**6, body=est.body)], True),
         "late-sources": (
             [Message("sources", 1, 0, body={"ids": [0, 1, 2], "positions": [[0, 0]] * 3})],

@@ -344,6 +344,6 @@ def test_a_dead_field_ends_the_run_with_a_message() -> None:
         field.kill()
         assert agent.wait(30) == 1
         err = agent.stderr.read()
-        assert "field did not answer" in err and "Traceback" not in err
+        assert "the field has been gone for 2 s" in err and "Traceback" not in err
     finally:
         stop(agent, field)
