@@ -30,7 +30,7 @@ from dias.outcome import outcome
 from dias.progress import ProgressBar
 from dias.result import write_outputs
 from dias.sim import mcap_recorder, run_name, simulate_with_log
-from dias.view.live import LiveView, ViewError, add_view_argument
+from dias.view.live import LiveView, ViewError, add_view_argument, open_view
 from dias.view.stream import Sink, Stream, recording_sink
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
@@ -309,7 +309,7 @@ def sim_main(argv: list[str] | None = None) -> int:
         failures = check_failures(args, scenario.n_robots)
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
-        view = None if args.view is None else LiveView(*args.view, name=PROG)
+        view = None if args.view is None else open_view(args.view, args, PROG)
         try:
             if view is not None:
                 wait = "" if args.no_wait else "; waiting for a viewer (--no-wait: start at once)"

@@ -150,6 +150,17 @@ def read_mcap(
     it is then called with a one-line description and the complete chunks are returned.
     Messages with equal log times keep their file order.
     """
+    out = list(stream_mcap(path, on_truncated=on_truncated))
+    out.sort(key=lambda rec: rec[2])  # stable: ties keep file order
+    return iter(out)
+
+
+def stream_mcap(
+    path: str | os.PathLike[str], *, on_truncated: Callable[[str], None] | None = None
+) -> Iterator[Record]:
+    """The messages of a recording in file order (a recorder's is log-time order), one at a
+    time, so that memory does not grow with the file; :class:`McapError` (raised as the
+    loop reaches the damage) and ``on_truncated`` as in :func:`read_mcap`."""
     p = Path(path)
     try:
         f = open(p, "rb")  # noqa: SIM115 (closed below)
@@ -158,38 +169,39 @@ def read_mcap(
     except OSError as e:
         raise McapError(f"{p}: cannot read ({e.strerror or e})") from None
     channels: dict[int, Channel] = {}
-    out: list[Record] = []
+    count = 0
     footer = False
-    try:
-        with f:
-            for record in StreamReader(f, skip_magic=False).records:
-                if isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, McapMessage):
-                    ch = channels.get(record.channel_id)
-                    if ch is None:
-                        raise McapError(f"{p}: message on unknown channel {record.channel_id}")
-                    out.append((ch.topic, record.data, record.log_time, ch.message_encoding))
-                elif isinstance(record, Footer):
-                    footer = True
-    except McapError:
-        raise
-    except Exception as e:  # corrupt input may make the reader raise anything
-        _broken(p, e, out, on_truncated)
-    else:
-        if not footer:
-            _broken(p, None, out, on_truncated)
-    out.sort(key=lambda rec: rec[2])  # stable: ties keep file order
-    return iter(out)
+    with f:
+        records = StreamReader(f, skip_magic=False).records
+        while True:
+            try:
+                record = next(records, None)
+            except Exception as e:  # corrupt input may make the reader raise anything
+                _broken(p, e, count, on_truncated)
+                return
+            if record is None:
+                break
+            if isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, McapMessage):
+                ch = channels.get(record.channel_id)
+                if ch is None:
+                    raise McapError(f"{p}: message on unknown channel {record.channel_id}")
+                count += 1
+                yield (ch.topic, record.data, record.log_time, ch.message_encoding)
+            elif isinstance(record, Footer):
+                footer = True
+    if not footer:
+        _broken(p, None, count, on_truncated)
 
 
 def _broken(
-    p: Path, e: BaseException | None, out: list[Record], on_truncated: Callable[[str], None] | None
+    p: Path, e: BaseException | None, count: int, on_truncated: Callable[[str], None] | None
 ) -> None:
     """Raise McapError for an unreadable file, or report a truncated one and carry on."""
     if isinstance(e, InvalidMagic) or p.stat().st_size < len(MCAP0_MAGIC):
         raise McapError(f"{p}: not an MCAP file") from None
-    what = f"{p}: truncated or corrupt after {len(out)} messages"
+    what = f"{p}: truncated or corrupt after {count} messages"
     reason = "" if e is None else " ".join(str(e).split())
     if reason:
         what += f" ({type(e).__name__}: {reason})"

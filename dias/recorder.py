@@ -22,6 +22,7 @@ import argparse
 import asyncio
 import signal
 import sys
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -29,7 +30,7 @@ import zenoh
 
 from dias.mcaplog import JSON, MSGPACK, LogClock, McapLog
 from dias.progress import SceneProgress
-from dias.view.live import LiveView, ViewError, add_view_argument
+from dias.view.live import ViewError, add_view_argument, open_view
 from dias.view.stream import Observer, Sink, Stream, recording_sink
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 from swarm.link.transport import TransportStats
@@ -42,6 +43,51 @@ FLUSH_S = 1.0
 """Finish the chunk in progress at least this often, so a hard kill loses at most ~1 s."""
 ALIVE = b'{"alive": true}'
 GONE = b'{"alive": false}'
+MAX_CHANNELS = 10_000
+"""Topics one recording keeps (MCAP numbers channels with 16 bits; 100 robots need about
+10 400, most of them ``samples/<to>``)."""
+MAX_SENDER_MB = 256
+MAX_TOTAL_MB = 2048
+
+
+class Admission:
+    """What the recorder writes: only the run's topics (:func:`swarm.wire.keys.is_topic`)
+    and liveliness keys, at most ``max_channels`` topics, ``sender_bytes`` bytes from any
+    one sender and ``total_bytes`` in all, so that no sender's traffic can kill it or fill
+    the disk (100 000 puts on distinct keys overflowed MCAP's channel ids; 400 puts of
+    4 MiB made a 1.68 GB file in 24 s).  What it refuses is counted by reason."""
+
+    def __init__(
+        self, run: str, sender_bytes: int, total_bytes: int, max_channels: int = MAX_CHANNELS
+    ) -> None:
+        self.run = run
+        self.sender_bytes = sender_bytes
+        self.total_bytes = total_bytes
+        self.max_channels = max_channels
+        self.refused: Counter[str] = Counter()
+        self.total = 0
+        self._senders: Counter[str] = Counter()
+        self._topics: set[str] = set()
+
+    def admit(self, key: str, size: int, *, alive: bool = False) -> bool:
+        shaped = keys.parse_alive(key) is not None if alive else keys.is_topic(self.run, key)
+        sender = key.split("/")[3] if shaped and not alive else "alive"
+        why = None
+        if not shaped:
+            why = "not a key of the run"
+        elif key not in self._topics and len(self._topics) >= self.max_channels:
+            why = f"over {self.max_channels} topics"
+        elif self._senders[sender] + size > self.sender_bytes:
+            why = f"over {self.sender_bytes // 2**20} MB from one sender"
+        elif self.total + size > self.total_bytes:
+            why = f"over {self.total_bytes // 2**20} MB in all"
+        if why is not None:
+            self.refused[why] += 1
+            return False
+        self._topics.add(key)
+        self._senders[sender] += size
+        self.total += size
+        return True
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,6 +128,23 @@ def build_parser() -> argparse.ArgumentParser:
         "terminal only) and a line when the swarm has formed, a robot is lost or rejoins, "
         "and the run is done",
     )
+    p.add_argument(
+        "--max-mb",
+        type=number(1, 2**30),
+        default=MAX_TOTAL_MB,
+        metavar="MB",
+        help="record at most MB megabytes of messages in all; later ones are counted, not "
+        f"written (default {MAX_TOTAL_MB})",
+    )
+    p.add_argument(
+        "--max-sender-mb",
+        type=number(1, 2**30),
+        default=MAX_SENDER_MB,
+        metavar="MB",
+        help="at most MB megabytes from any one robot (or the field), so that one faulty or "
+        f"hostile sender cannot crowd out the rest (default {MAX_SENDER_MB}); at most "
+        f"{MAX_CHANNELS} topics, and only the run's keys, are recorded",
+    )
     add_view_argument(p)
     return p
 
@@ -94,6 +157,7 @@ class Recorder:
         log: McapLog,
         stop: asyncio.Event,
         run: str,
+        admission: Admission,
         *,
         sinks: Sequence[Sink] = (),
         observers: Sequence[Observer] = (),
@@ -111,6 +175,7 @@ class Recorder:
         self.error: OSError | None = None
         self.dropped = TransportStats()  # what a flood made it drop unread
         self.clock = LogClock()
+        self.admission = admission
         self.stream = Stream(run, [recording_sink(log), *sinks], self.clock, list(observers))
         self._done: asyncio.TimerHandle | None = None
 
@@ -124,6 +189,8 @@ class Recorder:
             self.stop.set()
 
     def on_put(self, key: str, data: bytes) -> None:
+        if not self.admission.admit(key, len(data)):
+            return
         self._guarded(lambda: self.log.write(key, data, self.clock(), MSGPACK))
         self._guarded(lambda: self.stream.put(key, data))
 
@@ -133,6 +200,8 @@ class Recorder:
         self.log.close()
 
     def on_alive(self, key: str, alive: bool) -> None:
+        if not self.admission.admit(key, len(ALIVE), alive=True):
+            return
         self._guarded(lambda: self.log.write(key, ALIVE if alive else GONE, self.clock(), JSON))
         who = keys.parse_alive(key)
         name = f"robot {who}" if isinstance(who, int) else who or key
@@ -166,9 +235,9 @@ def _check(args: argparse.Namespace) -> Path:
 
 async def record(
     args: argparse.Namespace, out: Path, cfg: zenoh.Config
-) -> tuple[McapLog, TransportStats, int]:
-    """Record until stopped; returns the (closed) log, what was dropped unread and the exit
-    status."""
+) -> tuple[McapLog, TransportStats, Counter[str], int]:
+    """Record until stopped; returns the (closed) log, what was dropped unread, what was
+    refused (by reason) and the exit status."""
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         log = McapLog(out)
@@ -179,7 +248,7 @@ async def record(
     for sig in (signal.SIGINT, signal.SIGTERM):  # installed first: a signal always finishes
         loop.add_signal_handler(sig, stop.set)
     try:
-        view = None if args.view is None else LiveView(*args.view, name=PROG)
+        view = None if args.view is None else open_view(args.view, args, PROG)
         session = await asyncio.to_thread(zsession.open_session, cfg)
     except (zsession.ZenohSetupError, ViewError):
         log.close()
@@ -191,10 +260,12 @@ async def record(
     if args.progress is not None:
         bar = None if args.progress == "auto" else args.progress == "bar"
         progress = SceneProgress(PROG, file=sys.stdout, bar=bar)
+    admission = Admission(args.run, int(args.max_sender_mb * 2**20), int(args.max_mb * 2**20))
     rec = Recorder(
         log,
         stop,
         args.run,
+        admission,
         sinks=[] if view is None else [view.sink],
         observers=[] if progress is None else [progress],
         exit_when_done=args.exit_when_done,
@@ -238,8 +309,8 @@ async def record(
             view.close()
     if rec.error is not None:
         print(f"{PROG}: error: writing {out}: {rec.error.strerror or rec.error}", file=sys.stderr)
-        return log, rec.dropped, 1
-    return log, rec.dropped, 0
+        return log, rec.dropped, admission.refused, 1
+    return log, rec.dropped, admission.refused, 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -248,13 +319,14 @@ def main(argv: list[str] | None = None) -> int:
     def body(args: argparse.Namespace) -> int:
         out = _check(args)
         cfg = zsession.config_from_args(args, pki.SUPERVISOR_IDENTITY)
-        log, lost, status = asyncio.run(record(args, out, cfg))
+        log, lost, refused, status = asyncio.run(record(args, out, cfg))
         topics = len(log.counts)
         dropped = lost.oversized + lost.overflow
         print(
             f"recorded {log.total} message{'s' if log.total != 1 else ''} on {topics} "
             f"topic{'s' if topics != 1 else ''} to {out}"
             + (f" (dropped {dropped} unread: too large or too many at once)" if dropped else "")
+            + "".join(f"; refused {n}: {why}" for why, n in sorted(refused.items()))
         )
         return status
 

@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from collections import Counter
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +26,7 @@ from typing import Any
 from agent.estimate.grid import Grid
 from agent.runinfo import RunInputs
 from dias.cli import summary
-from dias.mcaplog import MSGPACK, McapError, read_mcap
+from dias.mcaplog import MSGPACK, McapError, stream_mcap
 from dias.metrics import RunLog
 from dias.result import assemble_result, write_outputs
 from dias.sim import effective_scenario
@@ -108,22 +110,13 @@ def load_recording(path: Path) -> Recording:
     """
     notes: list[str] = []
     skipped: Counter[str] = Counter()
-    decoded: list[tuple[str, Message, int]] = []
-    try:
-        for topic, data, log_time, encoding in read_mcap(path, on_truncated=notes.append):
-            if encoding != MSGPACK:  # liveliness events (json) and anything foreign
-                continue
-            try:
-                decoded.append((topic, decode(data), log_time))
-            except InvalidMessage:
-                skipped["invalid"] += 1
-    except McapError as e:
-        raise ReportError(str(e)) from None
-
     run: str | None = None
     scenario_ev: tuple[Scenario, int] | None = None
     starts: dict[int, RunInputs] = {}
-    for topic, msg, _ in decoded:
+    # two passes over the file, one message at a time: first the run's bookkeeping, then
+    # the messages, so memory stays bounded by what is believed (a 1.68 GB flood of
+    # duplicates once took 1.78 GB)
+    for topic, msg, _ in _decoded(path, lambda _: None, Counter()):
         if msg.kind != RUN:
             continue
         try:
@@ -160,12 +153,12 @@ def load_recording(path: Path) -> Recording:
     grid_n = Grid(scenario.map, settings.grid_size).n
     messages: list[Message] = []
     kinds: Counter[str] = Counter()
-    times: list[int] = []
     seen: set[tuple] = set()
     finished: set[int] = set()
-    for topic, msg, log_time in decoded:
+    times = [math.inf, -math.inf]  # the first and last log time
+    for topic, msg, log_time in _decoded(path, notes.append, skipped):
         kinds[msg.kind] += 1
-        times.append(log_time)
+        times = [min(times[0], log_time), max(times[1], log_time)]
         why = _skip_reason(msg, topic, run, start.max_iters, seen, finished)
         if why is None:
             try:  # what a receiver of this run would accept, and an estimate RunLog can use
@@ -183,7 +176,7 @@ def load_recording(path: Path) -> Recording:
         messages.append(m)
     messages, cut = _contiguous(messages)
     skipped["after the last iteration"] += cut
-    wall_s = (max(times) - min(times)) / 1e9 if times else None
+    wall_s = (times[1] - times[0]) / 1e9 if kinds else None
     if seed != start.seed:
         notes.append(f"the field's seed is {seed}, the robots' {start.seed}; using the field's")
     return Recording(
@@ -196,6 +189,23 @@ def load_recording(path: Path) -> Recording:
         wall_s=wall_s,
         notes=notes,
     )
+
+
+def _decoded(
+    path: Path, on_truncated: Callable[[str], None] | None, skipped: Counter[str]
+) -> Iterator[tuple[str, Message, int]]:
+    """The recording's messages in our encoding, decoded one at a time (topic, message, log
+    time); what does not decode is counted in ``skipped``.  ReportError if it is unreadable."""
+    try:
+        for topic, data, log_time, encoding in stream_mcap(path, on_truncated=on_truncated):
+            if encoding != MSGPACK:  # liveliness events (json) and anything foreign
+                continue
+            try:
+                yield topic, decode(data), log_time
+            except InvalidMessage:
+                skipped["invalid"] += 1
+    except McapError as e:
+        raise ReportError(str(e)) from None
 
 
 def _run_of(topic: str, msg: Message) -> str:

@@ -2,43 +2,33 @@
 
 ``foxglove-sdk``'s server speaks the protocol (subprotocol ``foxglove.sdk.v1``; Foxglove
 and our page connect to it), but it answers nothing else, so it listens on a free loopback
-port inside and :class:`Front` owns the port the user names: a WebSocket upgrade is passed
-through to the SDK's server byte for byte (for a client offering only the protocol's older
-name, ``foxglove.websocket.v1``, with the name changed in the handshake), a plain
-``GET /`` gets the page (dias/view/page.html, no build step, nothing fetched).
+port inside and :class:`dias.view.front.Front` owns the port the user names (and decides
+who may use it): a WebSocket upgrade is passed through to the SDK's server byte for byte
+(for a client offering only the protocol's older name, ``foxglove.websocket.v1``, with the
+name changed in the handshake), a plain ``GET /`` gets the page (dias/view/page.html, no
+build step, nothing fetched).
 
 Nothing here can slow a swarm.  With no client subscribed a packet is dropped at once by
 the SDK; a slow client has a queue of :data:`BACKLOG` messages, the oldest dropped when it
-is full; the front relays with bounded buffers, so a stuck browser backs up into that queue,
-never into the process that logs.  The front runs its own event loop on a thread.
+is full, and the front relays with bounded buffers.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
-import socket
 import threading
 import time
-from importlib import resources
+from collections.abc import Iterable
 
 import foxglove
 from foxglove.websocket import ChannelView, Client, ServerListener
 
 from dias.view.draw import Packet, channels
+from dias.view.front import Front
 
 BACKLOG = 256
 """Messages queued per client before the oldest are dropped: about 40 frames."""
-MAX_CLIENTS = 16
-MAX_HEAD = 16 * 1024
-"""Largest request head the front reads; a larger one gets 431 and is closed."""
-HEAD_TIMEOUT_S = 10.0
-SDK, LEGACY = "foxglove.sdk.v1", "foxglove.websocket.v1"
-"""The SDK's server speaks only the first; clients of the protocol's older name (older
-Lichtblick releases, PlotJuggler, clients written for foxglove_bridge 0.8) offer only the
-second.  The two are one protocol under two names, so the front renames it in the
-handshake, and such a client connects too."""
 
 
 class ViewError(RuntimeError):
@@ -54,8 +44,8 @@ def view_address(text: str) -> tuple[str, int]:
 
 
 def add_view_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """``--view [HOST:]PORT`` and ``--no-wait``, one help text for every command that serves
-    the view of a run."""
+    """``--view [HOST:]PORT``, ``--no-wait`` and :func:`add_view_access`'s, one help text
+    for every command that serves the view of a run."""
     p.add_argument(
         "--view",
         type=view_address,
@@ -68,11 +58,33 @@ def add_view_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> N
         action="store_true",
         help="with --view, start at once instead of waiting for a viewer to subscribe",
     )
+    add_view_access(p)
 
 
-def page() -> bytes:
-    """The static page, as shipped with the package."""
-    return resources.files("dias.view").joinpath("page.html").read_bytes()
+def add_view_access(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--view-name`` and ``--view-origin``: who besides the loopback page may use a view."""
+    p.add_argument(
+        "--view-name",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="with --view, a host name the view may be reached by besides localhost and IP "
+        "addresses (a request naming another Host is refused: DNS rebinding); repeatable",
+    )
+    p.add_argument(
+        "--view-origin",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="with --view, a web page allowed to connect besides the view's own, e.g. "
+        "https://app.foxglove.dev for Foxglove's web app (any other page the operator's "
+        "browser opens is refused: it would read the true field); repeatable",
+    )
+
+
+def open_view(address: tuple[str, int], args: argparse.Namespace, name: str) -> LiveView:
+    """The view on ``address`` with :func:`add_view_access`'s names and origins."""
+    return LiveView(*address, name=name, names=args.view_name, origins=args.view_origin)
 
 
 SETTLE_S = 0.5
@@ -102,7 +114,15 @@ class LiveView:
     Every viewer channel is advertised at once, so a viewer can subscribe before the first
     frame (:meth:`wait_for_viewer`)."""
 
-    def __init__(self, host: str, port: int, *, name: str = "dias") -> None:
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        *,
+        name: str = "dias",
+        names: Iterable[str] = (),
+        origins: Iterable[str] = (),
+    ) -> None:
         self.context = foxglove.Context()
         self._viewers = _Viewers()
         try:
@@ -117,7 +137,7 @@ class LiveView:
         except Exception as e:  # the SDK raises its own error types
             raise ViewError(f"cannot start the Foxglove server: {e}") from None
         try:
-            self.front = Front(host, port, self._server.port)
+            self.front = Front(host, port, self._server.port, names, origins)
         except OSError as e:
             self._server.stop()
             raise ViewError(f"cannot serve the view on {host}:{port}: {e.strerror or e}") from None
@@ -136,11 +156,12 @@ class LiveView:
 
     @property
     def url(self) -> str:
-        return f"http://{self.front.host}:{self.front.port}/"
+        """The page, with the operator's key to the reserved slot."""
+        return f"http://{self.front.address}/?operator={self.front.token}"
 
     @property
     def ws_url(self) -> str:
-        return f"ws://{self.front.host}:{self.front.port}"
+        return f"ws://{self.front.address}/?operator={self.front.token}"
 
     def declare(self, p: Packet) -> foxglove.Channel:
         """The channel of ``p``'s topic, advertised to viewers with its schema on first use."""
@@ -167,145 +188,3 @@ class LiveView:
             time.sleep(SETTLE_S)
         self._server.stop()
         self.front.close()
-
-
-class Front:
-    """``host:port``: the page on GET, WebSocket upgrades relayed to ``inner`` (loopback)."""
-
-    def __init__(self, host: str, port: int, inner: int) -> None:
-        self.host, self.inner = host, inner
-        self._page = page()
-        # bound here, in the caller's thread, so a taken port is the caller's error at once
-        sock = socket.create_server((host, port), family=_family(host))
-        self.port = sock.getsockname()[1]
-        self._loop = asyncio.new_event_loop()
-        self._slots = asyncio.Semaphore(MAX_CLIENTS)
-        up = threading.Event()
-
-        def serve() -> None:
-            asyncio.set_event_loop(self._loop)
-            start = asyncio.start_server(self._client, sock=sock, limit=MAX_HEAD)
-            self._server = self._loop.run_until_complete(start)
-            up.set()
-            self._loop.run_forever()
-
-        self._thread = threading.Thread(target=serve, name="dias-view", daemon=True)
-        self._thread.start()
-        up.wait(10)
-
-    def close(self) -> None:
-        async def shut() -> None:
-            self._server.close()
-            for task in asyncio.all_tasks():
-                if task is not asyncio.current_task():
-                    task.cancel()
-
-        if self._thread.is_alive():
-            asyncio.run_coroutine_threadsafe(shut(), self._loop).result(timeout=5)
-            self._loop.call_soon_threadsafe(self._loop.stop)
-            self._thread.join(timeout=5)
-
-    async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        if self._slots.locked():
-            await _respond(writer, 503, "text/plain", b"too many viewers\n")
-            return
-        async with self._slots:
-            try:
-                head = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), HEAD_TIMEOUT_S)
-            except asyncio.LimitOverrunError:
-                await _respond(writer, 431, "text/plain", b"request head too large\n")
-                return
-            except (asyncio.IncompleteReadError, asyncio.TimeoutError, ConnectionError):
-                writer.close()
-                return
-            lines = head.decode("latin-1").split("\r\n")
-            method, _, rest = lines[0].partition(" ")
-            path = rest.partition(" ")[0]
-            headers = {
-                k.strip().lower(): v.strip().lower()
-                for k, _, v in (x.partition(":") for x in lines[1:])
-            }
-            if "websocket" in headers.get("upgrade", ""):
-                offered = {x.strip() for x in headers.get("sec-websocket-protocol", "").split(",")}
-                legacy = SDK not in offered and LEGACY in offered
-                await self._relay(
-                    _with_subprotocol(head, SDK) if legacy else head, reader, writer, legacy
-                )
-            elif method in ("GET", "HEAD") and path.partition("?")[0] in ("/", "/index.html"):
-                body = self._page if method == "GET" else b""
-                await _respond(writer, 200, "text/html; charset=utf-8", body, len(self._page))
-            else:
-                await _respond(writer, 404, "text/plain", b"not found: the page is at /\n")
-
-    async def _relay(
-        self,
-        head: bytes,
-        reader: asyncio.StreamReader,
-        writer: asyncio.StreamWriter,
-        legacy: bool,
-    ) -> None:
-        """Pass the connection through; for a ``legacy`` client, the server's answer names
-        the subprotocol the client asked for (the two differ in name only)."""
-        try:
-            up_reader, up_writer = await asyncio.open_connection(
-                "127.0.0.1", self.inner, limit=MAX_HEAD
-            )
-        except OSError:
-            await _respond(writer, 502, "text/plain", b"the Foxglove server is gone\n")
-            return
-        up_writer.write(head)
-        if legacy:
-            try:
-                answer = await asyncio.wait_for(up_reader.readuntil(b"\r\n\r\n"), HEAD_TIMEOUT_S)
-            except (asyncio.IncompleteReadError, asyncio.TimeoutError, asyncio.LimitOverrunError):
-                up_writer.close()
-                writer.close()
-                return
-            writer.write(_with_subprotocol(answer, LEGACY))
-        await asyncio.gather(_pipe(reader, up_writer), _pipe(up_reader, writer))
-
-
-def _with_subprotocol(head: bytes, name: str) -> bytes:
-    """An HTTP head whose Sec-WebSocket-Protocol header names ``name`` alone."""
-    lines = head.split(b"\r\n")
-    for i, line in enumerate(lines):
-        if line.lower().startswith(b"sec-websocket-protocol:"):
-            lines[i] = b"Sec-WebSocket-Protocol: " + name.encode()
-    return b"\r\n".join(lines)
-
-
-def _family(host: str) -> socket.AddressFamily:
-    return socket.AF_INET6 if ":" in host else socket.AF_INET
-
-
-async def _pipe(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-    """Copy until either side closes; ``drain`` bounds what waits in our buffer."""
-    try:
-        while data := await reader.read(64 * 1024):
-            writer.write(data)
-            await writer.drain()
-    except (ConnectionError, asyncio.CancelledError):
-        pass
-    finally:
-        writer.close()
-
-
-async def _respond(
-    writer: asyncio.StreamWriter, status: int, ctype: str, body: bytes, length: int | None = None
-) -> None:
-    reason = {
-        200: "OK",
-        404: "Not Found",
-        431: "Request Header Fields Too Large",
-        502: "Bad Gateway",
-        503: "Service Unavailable",
-    }[status]
-    head = (
-        f"HTTP/1.1 {status} {reason}\r\nContent-Type: {ctype}\r\n"
-        f"Content-Length: {len(body) if length is None else length}\r\n"
-        "Cache-Control: no-store\r\nConnection: close\r\n\r\n"
-    )
-    with contextlib.suppress(ConnectionError):
-        writer.write(head.encode() + body)
-        await writer.drain()
-    writer.close()

@@ -25,7 +25,7 @@ from mcap.reader import make_reader
 
 from dias.mcaplog import Schema
 from dias.view.draw import Packet
-from dias.view.live import SETTLE_S, LiveView, ViewError, view_address
+from dias.view.live import SETTLE_S, LiveView, ViewError, add_view_access, open_view, view_address
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 
 PROG = "dias-view"
@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-wait", action="store_true", help="play at once, without waiting for a viewer"
     )
+    add_view_access(p)
     p.add_argument("--quiet", action="store_true", help="no notes on stderr")
     return p
 
@@ -117,7 +118,7 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 def replay(args: argparse.Namespace) -> str:
     packets = load(args.recording)
     note = (lambda _: None) if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr))
-    view = LiveView(*args.port, name=PROG)
+    view = open_view(args.port, args, PROG)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         for packet, _ in packets:  # every channel advertised before anyone connects

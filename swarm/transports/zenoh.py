@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import sys
 import time
 from collections.abc import Callable
 
@@ -81,7 +82,9 @@ class ZenohTransport(Endpoint):
     """Robot ``robot_id`` of run ``run``; ``async with`` opens the session and joins.
 
     ``join_timeout`` bounds how long joining waits to be connected (the field seen) before
-    checking that no live process holds our id.
+    checking that no live process holds our id.  With ``exclusive_id`` off (a secure run,
+    where only a copy of our key can hold it), such a process is warned about, not obeyed:
+    a second session under our identity cannot keep us out.
     """
 
     def __init__(
@@ -97,8 +100,10 @@ class ZenohTransport(Endpoint):
         settle: float = SETTLE_S,
         best_effort_gossip: bool = False,
         field_wait: float = FIELD_WAIT_S,
+        exclusive_id: bool = True,
     ) -> None:
         super().__init__(robot_id, n_robots, loss or LossModel(), bounds, run=run)
+        self.exclusive_id = exclusive_id  # a live holder of our id refuses the start
         self.config = config
         self.label = f"run {self.run!r}"
         self.join_timeout = join_timeout
@@ -126,8 +131,15 @@ class ZenohTransport(Endpoint):
             # is seen we are connected, and a liveliness query then reaches every live peer.
             await self._wait_for(lambda: self.field_alive or self.id_taken, self.join_timeout)
             if self.id_taken or await asyncio.to_thread(self._id_in_use):
-                raise RobotIdTaken(
-                    f"robot id {self.robot_id} is already running in run {self.run!r}"
+                taken = f"robot id {self.robot_id} is already running in run {self.run!r}"
+                if self.exclusive_id:
+                    raise RobotIdTaken(taken)
+                # only a copy of this robot's key can do that: refusing to start would let
+                # the copy displace us, so carry on, as the peers cannot tell us apart anyway
+                print(
+                    f"warning: {taken} (a second session with robot-{self.robot_id}'s "
+                    "certificate: a copy of its key); carrying on",
+                    file=sys.stderr,
                 )
             self._announce()
         except BaseException:
@@ -363,4 +375,5 @@ def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
         best_effort_gossip=args.best_effort_gossip,
         field_wait=args.field_wait,
         join_timeout=spec.join_timeout,
+        exclusive_id=args.certs is None,
     )

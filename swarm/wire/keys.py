@@ -30,7 +30,15 @@ from __future__ import annotations
 
 import re
 
-from swarm.wire.messages import ADDRESSED_KINDS, FIELD, REQUEST_KINDS, Message
+from swarm.wire.messages import (
+    ADDRESSED_KINDS,
+    ESTIMATE,
+    FIELD,
+    PEER_KINDS,
+    REQUEST_KINDS,
+    RUN,
+    Message,
+)
 
 ROOT = "dias"
 FIELD_REQUESTS = tuple(sorted(REQUEST_KINDS))
@@ -91,6 +99,29 @@ def sender_of(run: str, key: str, n_robots: int) -> int | None:
     head = f"{prefix(run)}/robot/"
     tail = key[len(head) :].split("/", 1)[0] if key.startswith(head) else ""
     return int(tail) if tail.isdigit() and len(tail) <= 6 and int(tail) < n_robots else None
+
+
+ROBOT_TOPICS = frozenset({*PEER_KINDS, ESTIMATE, RUN})
+"""The kinds a robot publishes (the last chunk of ``robot/<id>/<kind>``)."""
+
+
+def _canonical_id(chunk: str) -> bool:
+    return chunk.isdigit() and len(chunk) <= 6 and chunk == str(int(chunk))
+
+
+def is_topic(run: str, key: str) -> bool:
+    """Whether ``key`` has the shape of a message topic of ``run``: ``field/run``, or
+    ``robot/<id>/<kind>`` with a recipient ``/<to>`` exactly for the addressed kinds (ids
+    written as plain numbers), so that an observer keeps no channel for any other key."""
+    head = f"{prefix(run)}/"
+    parts = key[len(head) :].split("/") if key.startswith(head) else []
+    if parts == ["field", RUN]:
+        return True
+    if len(parts) not in (3, 4) or parts[0] != "robot" or not _canonical_id(parts[1]):
+        return False
+    if parts[2] not in ROBOT_TOPICS or (len(parts) == 4) != (parts[2] in ADDRESSED_KINDS):
+        return False
+    return len(parts) == 3 or _canonical_id(parts[3])
 
 
 def check_topic(run: str, key: str, msg: Message) -> bool:

@@ -154,6 +154,43 @@ def test_exit_when_done_stops_after_the_last_robot_leaves(tmp_path: Path) -> Non
     assert kinds == ["state"] * 5
 
 
+def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path) -> None:
+    """Robot 1's keys only (the access rules allow it nothing else): 1 MB estimates beyond
+    its 2 MB share and the recording's 3 MB, then 12 000 one-byte puts on distinct valid
+    keys (100 000 once overflowed MCAP's 16-bit channel ids) and 500 on keys no robot
+    publishes.  The recorder writes within every cap, says what it refused, and exits 0."""
+    out = tmp_path / "flood.mcap"
+    big = bytes(1_000_000)
+    with _recorder(out, "--max-sender-mb", "2", "--max-mb", "3", "--quiet") as (proc, ep):
+        with _session(ep) as session:
+            pub = _publisher(session, f"dias/{RUN}/robot/1/estimate")
+            for _ in range(3):
+                pub.put(big)  # 2 written, then robot 1's share is spent
+            for _ in range(2):
+                session.put(f"dias/{RUN}/robot/2/estimate", big)  # 1 written: 3 MB in all
+            for to in range(12_000):
+                session.put(f"dias/{RUN}/robot/1/samples/{to}", b"x")
+            for k in range(500):
+                session.put(f"dias/{RUN}/robot/1/odd/{k}", b"x")
+            time.sleep(2.0)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 0, stderr
+    from dias.recorder import MAX_CHANNELS
+
+    records = list(read_mcap(out))
+    topics = {r[0] for r in records}
+    assert len(topics) == MAX_CHANNELS and all(keys.is_topic(RUN, t) for t in topics)
+    sizes = {who: sum(len(r[1]) for r in records if f"/robot/{who}/" in r[0]) for who in (1, 2)}
+    assert sizes[1] <= 2 * 2**20 and sum(sizes.values()) <= 3 * 2**20
+    assert sizes == {1: 2_000_000 + MAX_CHANNELS - 2, 2: 1_000_000}
+    said = stdout.strip()
+    assert "refused 1: over 2 MB from one sender" in said, said
+    assert "refused 1: over 3 MB in all" in said, said
+    assert f"refused {12_000 - MAX_CHANNELS + 2}: over {MAX_CHANNELS} topics" in said, said
+    assert "refused 500: not a key of the run" in said, said
+
+
 @pytest.mark.parametrize(
     "argv, says",
     [

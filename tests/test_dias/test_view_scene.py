@@ -147,13 +147,96 @@ def test_the_front_serves_the_page_and_nothing_else() -> None:
         assert b"<canvas" in body and b"foxglove.sdk.v1" in body
         assert b"http://" not in body.replace(b'"ws://" + location.host', b"")  # no CDN
         with pytest.raises(urllib.error.HTTPError) as e:
-            urllib.request.urlopen(view.url + "secret", timeout=10)
+            urllib.request.urlopen(f"http://{view.front.address}/secret", timeout=10)
         assert e.value.code == 404
         big = urllib.request.Request(view.url, headers={"X-Pad": "a" * 20_000})
         with pytest.raises(urllib.error.HTTPError) as e:
             urllib.request.urlopen(big, timeout=10)
         assert e.value.code == 431
     finally:
+        view.close()
+
+
+def _ask(view: LiveView, head: str, source: str = "127.0.0.1") -> tuple[socket.socket, str]:
+    """Send a request head from ``source``; the open socket and the status line."""
+    sock = socket.create_connection(
+        ("127.0.0.1", view.front.port), timeout=10, source_address=(source, 0)
+    )
+    sock.sendall(head.encode())
+    answer = b""
+    while b"\r\n" not in answer:
+        chunk = sock.recv(4096)
+        if not chunk:
+            break
+        answer += chunk
+    return sock, answer.split(b"\r\n", 1)[0].decode()
+
+
+def _upgrade(host: str, path: str = "/", origin: str | None = None) -> str:
+    lines = [
+        f"GET {path} HTTP/1.1",
+        f"Host: {host}",
+        "Upgrade: websocket",
+        "Connection: Upgrade",
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+        "Sec-WebSocket-Version: 13",
+        "Sec-WebSocket-Protocol: foxglove.sdk.v1",
+    ]
+    lines += [f"Origin: {origin}"] if origin else []
+    return "\r\n".join(lines) + "\r\n\r\n"
+
+
+def test_a_foreign_host_or_origin_is_refused() -> None:
+    """A page on evil.example in the operator's own browser streamed /truth before; a
+    request naming another Host (DNS rebinding) got the page."""
+    view = LiveView(
+        "127.0.0.1", free_port(), names=["robots.lab"], origins=["https://app.foxglove.dev"]
+    )
+    here = view.front.address
+    try:
+        cases = {
+            _upgrade(here): "101",  # no Origin: not a browser's page
+            _upgrade(here, origin=f"http://{here}"): "101",  # the view's own page
+            _upgrade(here, origin="https://app.foxglove.dev"): "101",  # allowed by the operator
+            _upgrade(f"robots.lab:{view.front.port}"): "101",
+            _upgrade(here, origin="http://evil.example"): "403",
+            _upgrade(f"evil.example:{view.front.port}"): "403",
+            "GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n": "403",
+            "GET / HTTP/1.1\r\n\r\n": "403",  # no Host at all
+        }
+        for head, status in cases.items():
+            sock, line = _ask(view, head)
+            sock.close()
+            assert line.split(" ")[1] == status, (head.splitlines()[1:2], head[-60:], line)
+    finally:
+        view.close()
+
+
+def test_the_operator_connects_while_16_idle_upgrades_are_held() -> None:
+    """16 idle upgrades locked every other viewer out.  One address holds at most 8; the
+    16 shared slots full, a 17th viewer is refused, and the operator's key still gets in."""
+    from dias.view.front import MAX_CLIENTS, MAX_PER_ADDRESS
+
+    view = LiveView("127.0.0.1", free_port())
+    here = view.front.address
+    held = []
+    try:
+        for k in range(MAX_CLIENTS):
+            sock, line = _ask(view, _upgrade(here), f"127.0.0.{2 + k // MAX_PER_ADDRESS}")
+            assert line.split(" ")[1] == "101", line
+            held.append(sock)  # upgraded, and never reads or writes again
+        sock, line = _ask(view, _upgrade(here), "127.0.0.1")
+        sock.close()
+        assert line.split(" ")[1] == "503", line  # the premise: every shared slot is taken
+        sock, line = _ask(view, _upgrade(here), "127.0.0.2")
+        sock.close()
+        assert line.split(" ")[1] == "503", line  # and one address holds no more than 8
+        sock, line = _ask(view, _upgrade(here, f"/?operator={view.front.token}"))
+        held.append(sock)
+        assert line.split(" ")[1] == "101", line
+    finally:
+        for sock in held:
+            sock.close()
         view.close()
 
 

@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from paths import TESTS
 from procs import BIN, ENV, LOCAL_SH
@@ -26,7 +27,7 @@ from dias.mcaplog import McapLog, read_mcap
 from swarm.ports import free_ports
 from swarm.wire import keys
 from swarm.wire.codec import decode, encode
-from swarm.wire.messages import MAX_T, Message
+from swarm.wire.messages import MAX_T, Message, pack_array
 
 pytestmark = [pytest.mark.processes]
 
@@ -177,15 +178,19 @@ def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memo
     swarm: dict,
 ) -> None:
     """The attacks of issue 10 on dias-report, each in a subprocess, on the unattacked run's
-    own recording: the result is the unattacked one, in under 10 s and 500 MB."""
+    own recording: the result is the unattacked one, in under 500 MB (a report streams the
+    recording: a 1.68 GB flood once took 1.78 GB)."""
     source = swarm["tmp"] / "clean" / "run.mcap"
     est = next(
         m
         for _, d, _, enc in read_mcap(source)
         if enc == "msgpack" and (m := decode(d)).kind == "estimate"
     )
+    huge = {**est.body, "mean": pack_array(np.zeros(520_000))}  # 4.2 MB, under the 4 MiB cap
     attacks = {
         "far-future": ([Message("state", 1, MAX_T, body=STATE_BODY)], True),
+        # 100 copies of a robot's 4 MB estimate: 420 MB to read, none of it believed
+        "estimate-flood": ([Message("estimate", 1, 3, body=huge)] * 100, True),
         "estimate-1e6": ([Message("estimate", 1, 10**6, body=est.body)], True),
         "late-sources": (
             [Message("sources", 1, 0, body={"ids": [0, 1, 2], "positions": [[0, 0]] * 3})],
@@ -211,4 +216,5 @@ def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memo
         result = json.loads((out / "result.json").read_text())
         unattacked = {k: v for k, v in swarm["clean"].items() if k != "timing"}
         assert {k: v for k, v in result.items() if k != "timing"} == unattacked, name
-        assert "skipped 1 message" in proc.stdout, proc.stdout
+        skipped = len(extra)
+        assert f"skipped {skipped} message{'s' if skipped > 1 else ''}" in proc.stdout, proc.stdout
