@@ -65,7 +65,7 @@ class Patience:
         """``transport.collect``, waiting for each peer at most what is left of its budget."""
         if t != self._t:
             self._next_iteration(t)
-        peers = set(peers)
+        peers = set(peers) - {self.robot_id}  # a robot is never late for itself
         patience = {j: self.budget - self._spent.get(j, 0.0) for j in peers}
         began = time.monotonic()
         got = await self.transport.collect(kind, t, r, peers, timeout, patience)

@@ -7,6 +7,7 @@ in-process runner writes the same messages, so both bodies record alike.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,6 +85,21 @@ def _plain_params(d: Any) -> dict[str, Any]:
     if not ok:
         raise ValueError("start event: bad policy_params")
     return dict(d)
+
+
+def agreed_inputs(starts: Mapping[int, RunInputs]) -> RunInputs:
+    """The inputs most robots announced in their start events (a tie: those of the lowest
+    robot id among them), so that one faulty or hostile robot's start cannot decide how an
+    observer reads the run."""
+    votes: list[tuple[RunInputs, list[int]]] = []
+    for robot in sorted(starts):
+        for inputs, robots in votes:
+            if inputs == starts[robot]:
+                robots.append(robot)
+                break
+        else:
+            votes.append((starts[robot], [robot]))
+    return max(votes, key=lambda v: (len(v[1]), -v[1][0]))[0]
 
 
 def start_event(robot: int, inputs: RunInputs) -> Message:

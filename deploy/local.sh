@@ -28,6 +28,9 @@ scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sourc
 algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE  --preset NAME
 robustness:              --loss P  --loss-seed S  --loss-kinds K,K  --loss-burst ENTER,LEAVE
                          --loss-outage A,B,T0,T1   (seeded loss, as dias-sim)
+faults:                  --robot I "ARGS"  extra dias-agent arguments for robot I alone, e.g. a
+                                        fault-injecting transport (tests/faulty_transport.py);
+                                        repeatable
 pace:                    --period SECONDS  each robot's iteration lasts at least this long,
                          as on robots whose controllers run at a fixed rate (default 0;
                          with --view 0.25, four iterations a second, to be watched)
@@ -59,6 +62,7 @@ USAGE
 die() { echo "local.sh: error: $*" >&2; exit 2; }
 
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
+declare -A ROBOT_EXTRA=()
 OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -73,6 +77,10 @@ while [ $# -gt 0 ]; do
       shift 2 ;;
     --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage)
       [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
+    --robot)
+      [ $# -ge 3 ] || die "--robot needs a robot id and its arguments"
+      case "$2" in *[!0-9]*|"") die "--robot: robot id must be a number, got '$2'" ;; esac
+      ROBOT_EXTRA[$2]="${ROBOT_EXTRA[$2]:-} $3"; shift 3 ;;
     --period) [ $# -ge 2 ] || die "--period needs a value"; PERIOD="$2"; shift 2 ;;
     --out) [ $# -ge 2 ] || die "--out needs a value"; OUT="$2"; shift 2 ;;
     --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
@@ -101,9 +109,15 @@ ME=local.sh
 find_bin dias-fieldsim dias-recorder dias-agent dias-report dias-certs
 
 N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
+for i in "${!ROBOT_EXTRA[@]}"; do [ "$i" -lt "$N" ] || die "--robot $i: the run has $N robots"; done
 # Every robot option is checked before anything starts: bad input is one line and exit 2.
 "$BIN/dias-agent" --id 0 --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
   --start-timeout "$TIMEOUT" --check --quiet || exit 2
+for i in "${!ROBOT_EXTRA[@]}"; do
+  read -ra ONLY <<< "${ROBOT_EXTRA[$i]}"
+  "$BIN/dias-agent" --id "$i" --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
+    "${ONLY[@]}" --start-timeout "$TIMEOUT" --check --quiet || exit 2
+done
 [ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
 [ -L "$OUT/logs" ] && die "$OUT/logs is a symbolic link: refusing to write the logs through it"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
@@ -171,9 +185,10 @@ await_recorder $VIEW
 
 AGENTS=()
 for ((i = 0; i < N; i++)); do
+  read -ra ONLY <<< "${ROBOT_EXTRA[$i]:-}"
   "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "$SCHEME/127.0.0.1:${PORTS[$((i + 1))]}" \
     --connect "$SEED_EP" "${CERTS[@]}" --start-timeout "$TIMEOUT" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
-    2>"$OUT/logs/agent-$i.log" &
+    "${ONLY[@]}" 2>"$OUT/logs/agent-$i.log" &
   AGENTS+=($!)
   PIDS+=($!)
 done

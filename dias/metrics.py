@@ -79,9 +79,11 @@ def stitch(estimates: Mapping[int, Estimate], n: int) -> np.ndarray:
 class RunLog:
     """Collects the per-iteration estimates and declarations of a swarm."""
 
-    def __init__(self, n_robots: int, grid: Grid) -> None:
+    def __init__(self, n_robots: int, grid: Grid, truth: Scenario) -> None:
+        """``truth``: the run's scenario; a declaration counts only where its source is."""
         self.n_robots = n_robots
         self.grid = grid
+        self.truth = truth
         self.estimates: dict[int, dict[int, Estimate]] = defaultdict(dict)  # t -> robot -> est
         self.declared: dict[int, tuple[int, int, tuple[float, float]]] = {}  # id -> (t, robot, pos)
         self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
@@ -94,6 +96,8 @@ class RunLog:
             self.estimates[msg.t][msg.sender] = Estimate.of(msg, self.grid)
         elif msg.kind == SOURCES:
             for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
+                if not self.truth.is_source(int(i), p):  # "all 3 found in 1" was a lie
+                    continue
                 prev = self.declared.get(int(i))
                 if prev is None or (msg.t, msg.sender) < prev[:2]:
                     self.declared[int(i)] = (msg.t, msg.sender, tuple(p))

@@ -22,6 +22,7 @@ import argparse
 import asyncio
 import signal
 import sys
+import threading
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -36,58 +37,88 @@ from swarm.cliutil import OneLineParser, UsageError, number, run_tool
 from swarm.link.transport import TransportStats
 from swarm.net import pki, zsession
 from swarm.wire import keys
-from swarm.wire.messages import MAX_MESSAGE_BYTES
+from swarm.wire.messages import MAX_MESSAGE_BYTES, RUN
 
 PROG = "dias-recorder"
 FLUSH_S = 1.0
 """Finish the chunk in progress at least this often, so a hard kill loses at most ~1 s."""
 ALIVE = b'{"alive": true}'
 GONE = b'{"alive": false}'
-MAX_CHANNELS = 10_000
-"""Topics one recording keeps (MCAP numbers channels with 16 bits; 100 robots need about
-10 400, most of them ``samples/<to>``)."""
+MAX_CHANNELS = 60_000
+"""Topics one recording keeps (MCAP numbers channels with 16 bits; the viewer's are a few)."""
+MAX_SENDER_CHANNELS = 1_024
+"""``samples/<to>`` topics of one sender, for up to 1 024 robots, besides its few others
+(100 000 puts on distinct keys under one robot's prefix overflowed MCAP's channel ids)."""
+MAX_SENDER_EVENTS = 32
+"""``run`` events (start, finish) of one sender that are written even past its byte
+share, so that a robot that flooded is still seen to start and finish."""
 MAX_SENDER_MB = 256
 MAX_TOTAL_MB = 2048
 
 
 class Admission:
     """What the recorder writes: only the run's topics (:func:`swarm.wire.keys.is_topic`)
-    and liveliness keys, at most ``max_channels`` topics, ``sender_bytes`` bytes from any
-    one sender and ``total_bytes`` in all, so that no sender's traffic can kill it or fill
-    the disk (100 000 puts on distinct keys overflowed MCAP's channel ids; 400 puts of
-    4 MiB made a 1.68 GB file in 24 s).  What it refuses is counted by reason."""
+    and liveliness keys; from any one sender at most :data:`MAX_SENDER_CHANNELS`
+    ``samples/<to>`` topics and ``sender_bytes`` bytes (its start and finish always), and
+    :data:`MAX_CHANNELS` topics and ``total_bytes`` in all, so that no sender's traffic can
+    kill it or fill the disk (400 puts of 4 MiB made a 1.68 GB file in 24 s), nor crowd
+    the others out.  Called on Zenoh's threads; what it refuses is counted by reason."""
 
-    def __init__(
-        self, run: str, sender_bytes: int, total_bytes: int, max_channels: int = MAX_CHANNELS
-    ) -> None:
+    def __init__(self, run: str, sender_bytes: int, total_bytes: int) -> None:
         self.run = run
         self.sender_bytes = sender_bytes
         self.total_bytes = total_bytes
-        self.max_channels = max_channels
         self.refused: Counter[str] = Counter()
         self.total = 0
-        self._senders: Counter[str] = Counter()
-        self._topics: set[str] = set()
+        self._bytes: Counter[str] = Counter()
+        self._events: Counter[str] = Counter()
+        self._addressed: Counter[str] = Counter()  # samples/<to> topics, per sender
+        self.topics = 0
+        self._topics: dict[str, set[str]] = {}
+        self._lock = threading.Lock()
 
     def admit(self, key: str, size: int, *, alive: bool = False) -> bool:
+        with self._lock:
+            why = self._refusal(key, size, alive)
+            if why is not None:
+                self.refused[why] += 1
+                return False
+            sender = key.split("/")[3] if not alive else "alive"
+            topics = self._topics.setdefault(sender, set())
+            if key not in topics:
+                topics.add(key)
+                self.topics += 1
+                self._addressed[sender] += not alive and _addressed(key)
+            if key.endswith(f"/{RUN}") and self._events[sender] < MAX_SENDER_EVENTS:
+                self._events[sender] += 1
+            else:
+                self._bytes[sender] += size
+                self.total += size
+            return True
+
+    def _refusal(self, key: str, size: int, alive: bool) -> str | None:
         shaped = keys.parse_alive(key) is not None if alive else keys.is_topic(self.run, key)
-        sender = key.split("/")[3] if shaped and not alive else "alive"
-        why = None
         if not shaped:
-            why = "not a key of the run"
-        elif key not in self._topics and len(self._topics) >= self.max_channels:
-            why = f"over {self.max_channels} topics"
-        elif self._senders[sender] + size > self.sender_bytes:
-            why = f"over {self.sender_bytes // 2**20} MB from one sender"
-        elif self.total + size > self.total_bytes:
-            why = f"over {self.total_bytes // 2**20} MB in all"
-        if why is not None:
-            self.refused[why] += 1
-            return False
-        self._topics.add(key)
-        self._senders[sender] += size
-        self.total += size
-        return True
+            return "not a key of the run"
+        sender = key.split("/")[3] if not alive else "alive"
+        topics = self._topics.get(sender, set())
+        if key not in topics:
+            if _addressed(key) and self._addressed[sender] >= MAX_SENDER_CHANNELS:
+                return f"over {MAX_SENDER_CHANNELS} topics from one sender"
+            if self.topics >= MAX_CHANNELS:
+                return f"over {MAX_CHANNELS} topics"
+        if key.endswith(f"/{RUN}") and self._events[sender] < MAX_SENDER_EVENTS:
+            return None  # a start or finish: always, up to a few
+        if self._bytes[sender] + size > self.sender_bytes:
+            return f"over {self.sender_bytes // 2**20} MB from one sender"
+        if self.total + size > self.total_bytes:
+            return f"over {self.total_bytes // 2**20} MB in all"
+        return None
+
+
+def _addressed(key: str) -> bool:
+    """``dias/<run>/robot/<id>/samples/<to>``: one topic per recipient."""
+    return key.count("/") == 5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -189,8 +220,7 @@ class Recorder:
             self.stop.set()
 
     def on_put(self, key: str, data: bytes) -> None:
-        if not self.admission.admit(key, len(data)):
-            return
+        """A put the Intake admitted (:class:`Admission`, on Zenoh's thread)."""
         self._guarded(lambda: self.log.write(key, data, self.clock(), MSGPACK))
         self._guarded(lambda: self.stream.put(key, data))
 
@@ -276,7 +306,13 @@ async def record(
         wait = "" if args.no_wait else "; waiting for a viewer (--no-wait: start at once)"
         note(f"live view at {view.url} (Foxglove: {view.ws_url}){wait}")
     try:
-        intake = zsession.Intake(loop, rec.on_put, rec.dropped)
+        intake = zsession.Intake(
+            loop,
+            rec.on_put,
+            rec.dropped,
+            sender_of=lambda key: keys.sender_of(args.run, key, 2**20),
+            admit=admission.admit,
+        )
         session.declare_subscriber(keys.everything(args.run), intake.callback(MAX_MESSAGE_BYTES))
         session.liveliness().declare_subscriber(
             f"{keys.prefix(args.run)}/alive/**",

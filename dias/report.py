@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from agent.estimate.grid import Grid
-from agent.runinfo import RunInputs
+from agent.runinfo import RunInputs, agreed_inputs
 from dias.cli import summary
 from dias.mcaplog import MSGPACK, McapError, stream_mcap
 from dias.metrics import RunLog
@@ -139,9 +139,10 @@ def load_recording(path: Path) -> Recording:
     if not starts:
         raise ReportError(f"{path}: no robot start event in the recording")
     scenario, seed = scenario_ev
-    start = starts[min(starts)]
+    start = agreed_inputs(starts)
     if any(s != start for s in starts.values()):
-        notes.append("robots disagree on their start inputs; using robot " + str(min(starts)))
+        odd = sorted(r for r, s in starts.items() if s != start)
+        notes.append(f"robots disagree on their start inputs; using the majority's, not {odd}")
     n = start.n_robots
     if scenario.n_robots < n:
         raise ReportError(
@@ -257,7 +258,8 @@ def _scenario(info: dict[str, Any]) -> tuple[Scenario, int]:
 
 def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
     """The result object of the recorded run (dias.result) and the filled RunLog."""
-    log = RunLog(rec.inputs.n_robots, Grid(rec.scenario.map, rec.inputs.settings.grid_size))
+    grid = Grid(rec.scenario.map, rec.inputs.settings.grid_size)
+    log = RunLog(rec.inputs.n_robots, grid, rec.scenario)
     for msg in rec.messages:
         log(msg)
     result = assemble_result(log, rec.scenario, rec.inputs)

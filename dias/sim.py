@@ -82,7 +82,7 @@ async def run_swarm(
         factory = policy
     n = scenario.n_robots
     grid = Grid(scenario.map, settings.grid_size)
-    log = RunLog(n, grid)
+    log = RunLog(n, grid, scenario)
     service = FieldService(scenario, seed)
     bus_loss = loss or LossModel()
     bus = MemoryBus(n, field_handler=service.handle, loss=bus_loss, bounds=scenario.map)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import numbers
 import os
 import stat
@@ -200,6 +201,16 @@ class Scenario:
         lo, hi = float(values.min()), float(values.max())
         margin = 0.5 * (hi - lo) + 6.0 * self.noise_std + 1e-9
         return lo - margin, hi + margin
+
+    def is_source(self, source: int, where: tuple[float, float]) -> bool:
+        """Whether source ``source`` is at ``where`` (to a billionth of the map's size): a
+        declaration the truth backs, not a faulty or hostile robot's invention."""
+        if isinstance(source, bool) or not isinstance(source, int):
+            return False
+        if not 0 <= source < len(self.sources):
+            return False
+        side = max(hi - lo for lo, hi in self.map)
+        return math.dist(where, self.sources[source].position) <= 1e-9 * side
 
     def with_robots(self, n: int) -> Scenario:
         """Same scenario with only the first ``n`` robot starts (never invents starts)."""

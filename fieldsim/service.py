@@ -199,9 +199,7 @@ class FieldService:
 
     def _backed(self, source: int, where: Point) -> bool:
         """Whether the field handed out ``source`` and it is at ``where``."""
-        return source in self.issued and (
-            math.dist(where, self.truth.scenario.sources[source].position) <= self.tolerance
-        )
+        return source in self.issued and self.truth.scenario.is_source(source, where)
 
     def handle(self, msg: Message) -> Message | None:
         """Reply to a validated request message (None for a kind it does not serve).  A

@@ -21,7 +21,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from agent.estimate.grid import Grid
-from agent.runinfo import RunInputs
+from agent.runinfo import RunInputs, agreed_inputs
 from dias.metrics import Estimate, stitch, wrmse
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
@@ -108,6 +108,7 @@ class Scene:
     dropped: int = field(default=0, init=False)  # messages not believed
     _scenario: Scenario | None = field(default=None, init=False)
     _inputs: RunInputs | None = field(default=None, init=False)
+    _starts: dict[int, RunInputs] = field(default_factory=dict, init=False)  # first per robot
     _next: int = field(default=0, init=False)  # the frame being built
     _pending: dict[int, dict[int, Estimate]] = field(default_factory=dict, init=False)
     _trails: dict[int, list[tuple[float, float]]] = field(default_factory=dict, init=False)
@@ -179,9 +180,12 @@ class Scene:
             events.append(Event(INFO, "field", text, "scenario"))
         elif event == "start" and msg.sender != FIELD:
             inputs = RunInputs.from_dict(info)
-            self._inputs = self._inputs or inputs
-            if not 0 <= msg.sender < self._inputs.n_robots:
+            if not 0 <= msg.sender < inputs.n_robots:
                 return False
+            self._starts.setdefault(msg.sender, inputs)
+            agreed = agreed_inputs(self._starts)
+            if agreed != self._inputs and self._next == 0 and not self._pending:
+                self._inputs, self.setting = agreed, None  # not drawn yet: the majority's
             events.append(_event("start", msg.sender, f"starts ({inputs.policy})"))
         elif event == "finish" and self._inputs is not None and msg.sender != FIELD:
             if not 0 <= msg.sender < self._inputs.n_robots:
@@ -215,9 +219,9 @@ class Scene:
         return True
 
     def _sources(self, msg: Message, events: list[Event]) -> None:
-        n = len(self.setting.scenario.sources) if self.setting else 0
+        assert self.setting is not None
         for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
-            if not 0 <= i < n:  # the field hands out ids 0..n-1 only: a made-up one
+            if not self.setting.scenario.is_source(i, p):  # made up, or not where it is
                 continue
             prev = self._declared.get(int(i))
             if prev is None or (msg.t, msg.sender) < prev[:2]:

@@ -113,9 +113,11 @@ class Intake:
     """Bounded hand-off of samples from Zenoh's threads to ``handle`` on the loop.
 
     A sample larger than ``max_bytes`` is dropped unread (``stats.oversized``), and so is
-    any sample arriving while ``max_pending`` bytes already wait for the loop
-    (``stats.overflow``): a flood then costs a bounded amount of memory, however fast it
-    comes.  Both checks happen on Zenoh's thread, before the payload is copied.
+    any sample arriving while ``max_pending`` bytes already wait for the loop, or a
+    quarter of that from its sender (``stats.overflow``): a flood then costs a bounded
+    amount of memory, however fast it comes, and one sender cannot crowd the others out.
+    ``admit(key, size)``, if given, may refuse a sample too (it counts its own refusals).
+    All checks happen on Zenoh's thread, before the payload is copied.
     """
 
     def __init__(
@@ -125,31 +127,48 @@ class Intake:
         stats: TransportStats,
         max_pending: int = MAX_PENDING_BYTES,
         sender_of: Callable[[str], int | None] = lambda key: None,
+        admit: Callable[[str, int], bool] | None = None,
     ) -> None:
         self.loop = loop
         self.handle = handle
         self.stats = stats
-        self.sender_of = sender_of  # who a key names, to count a drop against
         self.max_pending = max_pending
+        self.sender_of = sender_of  # who a key names, to count a drop against
+        self.admit = admit
         self.pending = 0
+        self._from: dict[int | None, int] = {}  # bytes waiting, per sender
         self._lock = threading.Lock()
 
     def callback(self, max_bytes: int) -> Callable[[zenoh.Sample], None]:
         def on_sample(sample: zenoh.Sample) -> None:
             n = len(sample.payload)
+            key = str(sample.key_expr)
+            sender = self.sender_of(key)
             with self._lock:
+                waiting = self._from.get(sender, 0)
                 if n > max_bytes or self.pending + n > self.max_pending:
                     reason = "oversized" if n > max_bytes else "overflow"
-                    self.stats.reject(self.sender_of(str(sample.key_expr)), reason)
+                    self.stats.reject(sender, reason)
+                    return
+                if waiting + n > self.max_pending // 4:
+                    self.stats.reject(sender, "overflow")
+                    return
+                if self.admit is not None and not self.admit(key, n):
                     return
                 self.pending += n
-            call_on_loop(self.loop, self._deliver, str(sample.key_expr), sample.payload.to_bytes())
+                self._from[sender] = waiting + n
+            call_on_loop(self.loop, self._deliver, key, sender, sample.payload.to_bytes())
 
         return on_sample
 
-    def _deliver(self, key: str, data: bytes) -> None:
+    def _deliver(self, key: str, sender: int | None, data: bytes) -> None:
         with self._lock:
             self.pending -= len(data)
+            left = self._from[sender] - len(data)
+            if left:
+                self._from[sender] = left
+            else:
+                del self._from[sender]
         self.handle(key, data)
 
 

@@ -356,16 +356,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def open_transport(args: argparse.Namespace, spec: RobotSpec) -> ZenohTransport:
-    """``spec``'s transport from the options of :func:`add_arguments`; raises ValueError
-    for a bad --run and ZenohSetupError for a bad configuration."""
+def open_transport(
+    args: argparse.Namespace, spec: RobotSpec, cls: type[ZenohTransport] = ZenohTransport
+) -> ZenohTransport:
+    """``spec``'s transport from the options of :func:`add_arguments` (as ``cls``, a subclass
+    that changes what a robot does on the wire, say); raises ValueError for a bad --run
+    and ZenohSetupError for a bad configuration."""
     run = keys.check_run_name(args.run)
     if not 0 < args.field_wait <= 86_400:  # also refuses NaN
         raise ValueError(f"--field-wait must be in (0, 86400] seconds, got {args.field_wait}")
     identity = pki.robot_identity(spec.robot_id)
     config = config_from_args(args, identity)
     warn_if_insecure(args, identity)
-    return ZenohTransport(
+    return cls(
         config,
         run,
         spec.robot_id,

@@ -155,10 +155,10 @@ def test_exit_when_done_stops_after_the_last_robot_leaves(tmp_path: Path) -> Non
 
 
 def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path) -> None:
-    """Robot 1's keys only (the access rules allow it nothing else): 1 MB estimates beyond
-    its 2 MB share and the recording's 3 MB, then 12 000 one-byte puts on distinct valid
-    keys (100 000 once overflowed MCAP's 16-bit channel ids) and 500 on keys no robot
-    publishes.  The recorder writes within every cap, says what it refused, and exits 0."""
+    """1 MB estimates beyond robot 1's 2 MB share and the recording's 3 MB, then 12 000
+    one-byte puts on distinct valid keys under robot 1's prefix (100 000 once overflowed
+    MCAP's 16-bit channel ids) and 500 on keys no robot publishes.  The recorder writes
+    within every cap, says what it refused, and exits 0."""
     out = tmp_path / "flood.mcap"
     big = bytes(1_000_000)
     with _recorder(out, "--max-sender-mb", "2", "--max-mb", "3", "--quiet") as (proc, ep):
@@ -176,18 +176,18 @@ def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=30)
     assert proc.returncode == 0, stderr
-    from dias.recorder import MAX_CHANNELS
+    from dias.recorder import MAX_SENDER_CHANNELS as MAX
 
     records = list(read_mcap(out))
     topics = {r[0] for r in records}
-    assert len(topics) == MAX_CHANNELS and all(keys.is_topic(RUN, t) for t in topics)
+    assert len(topics) == MAX + 2 and all(keys.is_topic(RUN, t) for t in topics)  # + estimates
     sizes = {who: sum(len(r[1]) for r in records if f"/robot/{who}/" in r[0]) for who in (1, 2)}
     assert sizes[1] <= 2 * 2**20 and sum(sizes.values()) <= 3 * 2**20
-    assert sizes == {1: 2_000_000 + MAX_CHANNELS - 2, 2: 1_000_000}
+    assert sizes == {1: 2_000_000 + MAX, 2: 1_000_000}
     said = stdout.strip()
     assert "refused 1: over 2 MB from one sender" in said, said
     assert "refused 1: over 3 MB in all" in said, said
-    assert f"refused {12_000 - MAX_CHANNELS + 2}: over {MAX_CHANNELS} topics" in said, said
+    assert f"refused {12_000 - MAX}: over {MAX} topics from one sender" in said, said
     assert "refused 500: not a key of the run" in said, said
 
 

@@ -120,3 +120,23 @@ def test_a_robot_restarted_in_process_rejoins_five_iterations_after_the_swarm() 
     back = len(once["trajectories"][1]) - 11  # its estimates after the join
     assert back == once["iterations_run"] - (20 + JOIN_LEAD)
     assert _comparable(simulate(trial, kills={1: 10}, restarts={1: 20})) == _comparable(once)
+
+
+def test_a_declaration_counts_only_where_its_source_is() -> None:
+    """Robot 1 declared ids 0, 1, 2 at one wrong place in its first iteration, and the
+    result said "all 3 found in 1 iteration".  The scoring believes only what the truth
+    backs: the result is the honest run's."""
+    from agent.estimate.grid import Grid
+    from dias.metrics import RunLog
+    from swarm.wire.messages import Message
+
+    scenario = paper_trial("paper3", 0)
+    messages: list[Message] = []
+    honest = simulate(scenario, max_iters=60, recorder=messages.append)
+    lie = Message("sources", 1, 0, body={"ids": (0, 1, 2), "positions": ((0.5, 0.5),) * 3})
+    log = RunLog(3, Grid(scenario.map, 50), scenario)
+    for msg in [lie, *messages]:
+        log(msg)
+    scored = log.result(scenario, 60)
+    assert honest["iterations"] > 1 and scored["sources"] == honest["sources"]
+    assert scored["iterations"] == honest["iterations"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import json
 import random
 import socket
 import urllib.error
@@ -91,6 +92,27 @@ def test_hostile_messages_are_dropped_and_counted_and_change_nothing(run) -> Non
     scene, frames = _frames(name, attacked)
     assert scene.dropped == 3 * (len(hostile) - 1)
     _same(frames, _frames(name, keyed)[1])
+
+
+def test_one_robots_fake_start_cannot_decide_how_the_run_is_read(run) -> None:
+    """Robot 1's start, sent first, claimed 1 iteration and a 10-point grid: the viewer
+    showed 0 frames.  The inputs most robots announced are the ones drawn, here and in
+    dias-report."""
+    from agent.runinfo import RunInputs, agreed_inputs, start_event
+
+    name, messages = run
+    start = next(m for m in messages if m.kind == RUN and m.body["event"] == "start")
+    genuine = RunInputs.from_dict(json.loads(start.body["info"]))
+    fake = replace(genuine, max_iters=1, settings=replace(genuine.settings, grid_size=10))
+    rest = [
+        m for m in messages if not (m.kind == RUN and m.sender == 1 and m.body["event"] == "start")
+    ]
+    attacked = [start_event(1, fake), *rest]
+    scene, frames = _frames(name, _keyed(name, attacked))
+    _same(frames, _frames(name, _keyed(name, messages))[1])
+    assert scene.setting is not None and scene.setting.inputs == genuine
+    assert agreed_inputs({0: genuine, 1: fake, 2: genuine}) == genuine
+    assert agreed_inputs({1: fake, 2: genuine}) == fake  # a tie: the lowest id's
 
 
 def test_made_up_source_ids_are_not_kept(run) -> None:
