@@ -32,10 +32,11 @@ from fieldsim.cli_args import (
     add_scenario_arguments,
     load_scenario,
 )
-from fieldsim.scenario import ScenarioError, fingerprint, load_json
+from fieldsim.scenario import Scenario, ScenarioError, fingerprint, load_json
 from fieldsim.service import MAX_LEAD, MAX_STEP, FieldService, scenario_event
 from swarm.cliutil import UsageError, one_line, run_tool, write_new
 from swarm.net import pki
+from swarm.net.gate import Gate, gated
 from swarm.net.zsession import (
     ENCODING,
     ZenohSetupError,
@@ -295,7 +296,29 @@ async def serve(args: argparse.Namespace) -> int:
     service = FieldService(scenario, args.seed, args.max_step, args.max_lead)  # checks both
     memory = None if args.memory is None else FieldMemory(args.memory, args.run, service)
     resumed = memory is not None and memory.load(service)
-    config = config_from_args(args, pki.FIELD_IDENTITY)
+    try:  # every robot joins here: a gate keeps handshake-less connections from Zenoh
+        listen, gates = gated(args.listen)
+    except OSError as e:
+        raise UsageError(f"--listen {' '.join(args.listen)}: {e.strerror or e}") from None
+    try:
+        return await _serve(args, scenario, service, memory, resumed, listen, gates)
+    finally:
+        for g in gates:
+            g.close()
+
+
+async def _serve(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    service: FieldService,
+    memory: FieldMemory | None,
+    resumed: bool,
+    listen: list[str],
+    gates: list[Gate],
+) -> int:
+    config = config_from_args(
+        argparse.Namespace(**{**vars(args), "listen": listen}), pki.FIELD_IDENTITY
+    )
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -342,7 +365,13 @@ async def serve(args: argparse.Namespace) -> int:
         print(
             f"{PROG}: answered {server.service.requests} requests for {len(seen)} robots; "
             f"dropped {server.invalid} invalid, {server.forged} forged and "
-            f"{server.service.refused} refused (out of reach or ahead of the swarm)",
+            f"{server.service.refused} refused (out of reach or ahead of the swarm)"
+            + (
+                f"; its gate closed {sum(g.refused for g in gates)} connections that "
+                "started no TLS handshake"
+                if gates
+                else ""
+            ),
             file=sys.stderr,
         )
     return 0

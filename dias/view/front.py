@@ -21,6 +21,8 @@ from collections import Counter
 from collections.abc import Iterable
 from importlib import resources
 
+from swarm.net.gate import pipe
+
 MAX_CLIENTS = 16
 """Viewers at once, besides the operator's reserved slot."""
 MAX_PER_ADDRESS = 8
@@ -196,7 +198,7 @@ class Front:
                 writer.close()
                 return
             writer.write(_with_subprotocol(answer, LEGACY))
-        await asyncio.gather(_pipe(reader, up_writer), _pipe(up_reader, writer))
+        await asyncio.gather(pipe(reader, up_writer), pipe(up_reader, writer))
 
 
 def _with_subprotocol(head: bytes, name: str) -> bytes:
@@ -218,18 +220,6 @@ def _is_ip(name: str) -> bool:
 
 def _family(host: str) -> socket.AddressFamily:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
-
-
-async def _pipe(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-    """Copy until either side closes; ``drain`` bounds what waits in our buffer."""
-    try:
-        while data := await reader.read(64 * 1024):
-            writer.write(data)
-            await writer.drain()
-    except (ConnectionError, asyncio.CancelledError):
-        pass
-    finally:
-        writer.close()
 
 
 async def _respond(

@@ -7,10 +7,14 @@ is more, and every honest process ended well."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import socket
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -56,7 +60,9 @@ def yardsticks(tmp_path_factory: pytest.TempPathFactory) -> dict:
     tmp = tmp_path_factory.mktemp("faults")
     certs = tmp / "certs"
     subprocess.run([str(BIN / "dias-certs"), str(certs), "--robots", "3"], check=True, timeout=60)
+    began = time.monotonic()
     clean = _local(tmp / "clean", certs)
+    took = time.monotonic() - began
     vanished, did, _ = _faulty(tmp, certs, "vanish")
     assert did == {"vanished": 1} and [r["robot"] for r in vanished["robots_lost"]] == [1]
     assert clean["all_found"] and vanished["all_found"]
@@ -65,7 +71,7 @@ def yardsticks(tmp_path_factory: pytest.TempPathFactory) -> dict:
         f"unattacked: {clean['iterations']} iterations; without robot 1: "
         f"{vanished['iterations']}; allowed: {allowed:g}"
     )
-    return {"tmp": tmp, "certs": certs, "allowed": allowed}
+    return {"tmp": tmp, "certs": certs, "allowed": allowed, "took": took}
 
 
 def _counted(result: dict, counter: str) -> int:
@@ -183,3 +189,39 @@ def test_a_second_session_under_robot_1s_identity_does_not_keep_robot_1_out(
     assert "finished after" in said.splitlines()[-1]
     assert result["all_found"] and not result["robots_lost"]
     assert result["iterations"] <= yardsticks["allowed"]
+
+
+def test_a_connection_burst_at_start_does_not_stop_the_run(yardsticks, tmp_path) -> None:
+    """5 s of TCP connect-and-close from 4 threads on the field's port, from the moment it
+    listens: every robot gave up waiting for the field after 30 s (Zenoh's TLS listener
+    sleeps 100 ms after each failed handshake).  Now the field's gate closes them unseen
+    by Zenoh, and the run completes."""
+    (port,) = free_ports(1)
+    count = [0]
+
+    def burst() -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # until the field listens
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 1):
+                break
+            time.sleep(0.01)
+        end = time.monotonic() + 5
+        while time.monotonic() < end:
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 1):
+                count[0] += 1
+
+    threads = [threading.Thread(target=burst) for _ in range(4)]
+    for t in threads:
+        t.start()
+    began = time.monotonic()
+    result = _local(tmp_path / "burst", yardsticks["certs"], port=port)
+    took = time.monotonic() - began
+    for t in threads:
+        t.join()
+    closed = int(_log(tmp_path / "burst", "field").split("its gate closed ")[1].split()[0])
+    assert count[0] > 1000 and closed > 1000, (count, closed)  # the premise: it happened
+    assert result["all_found"] and not result["robots_lost"]
+    print(
+        f"burst: {count[0]} connections, {closed} closed by the gate; the run took "
+        f"{took:.1f} s, {result['iterations']} iterations"
+    )
