@@ -12,7 +12,7 @@ to the listener on a loopback port, but only once the client has sent a whole TL
 of the handshake (the ClientHello) within :data:`HELLO_S`.  A connection that sends
 nothing, or something else, is closed here, unseen by Zenoh; TLS (and so the certificate
 names the access rules check) still ends in Zenoh.  A source address may open at most
-:data:`PER_ADDRESS` connections at once.  It runs its own event loop on a thread.
+:data:`PER_ADDRESS` connections at once.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ HELLO_S = 5.0
 """How long a client has to send its ClientHello."""
 PER_ADDRESS = 64
 """Connections at once from one source address (a robot holds one or two)."""
+MAX_WAITING = 256
+"""Connections at once still to send their ClientHello (each for HELLO_S at most)."""
 MAX_RECORD = 2**14 + 2048
 """The largest TLS record (RFC 8446, 5.2)."""
 
@@ -57,87 +59,128 @@ def gated(endpoints: list[str]) -> tuple[list[str], list[Gate]]:
 
 
 class Gate:
-    """``host:port`` in front of the listener at 127.0.0.1:``inner``."""
+    """``host:port`` in front of the listener at 127.0.0.1:``inner``.
+
+    One thread accepts; each connection gets a thread that waits for its ClientHello
+    (at most :data:`MAX_WAITING` at once, so that silent connections cost a bounded number
+    of threads) and then relays one way while a second relays the other.  Blocking
+    sockets in threads: an asyncio relay was measured to stall a Zenoh query 40 ms in
+    one of ten (0.7 ms median, 44 ms p90, against 0.3 and 0.35 with threads)."""
 
     def __init__(self, host: str, port: int, inner: int) -> None:
         self.inner = inner
         self.refused = 0  # connections closed here: no handshake, or too many at once
         self.passed = 0
         self._open: Counter[str] = Counter()
+        self._waiting = 0
+        self._lock = threading.Lock()
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
-        sock = socket.create_server((host, port), family=family)  # the caller's error at once
-        self.port = sock.getsockname()[1]
-        self._loop = asyncio.new_event_loop()
-        up = threading.Event()
-
-        def serve() -> None:
-            asyncio.set_event_loop(self._loop)
-            self._server = self._loop.run_until_complete(
-                asyncio.start_server(self._client, sock=sock)
-            )
-            up.set()
-            self._loop.run_forever()
-
-        self._thread = threading.Thread(target=serve, name="dias-gate", daemon=True)
+        self._sock = socket.create_server((host, port), family=family)  # taken: OSError now
+        self.port = self._sock.getsockname()[1]
+        self._closed = False
+        self._thread = threading.Thread(target=self._accept, name="dias-gate", daemon=True)
         self._thread.start()
-        up.wait(10)
 
     def close(self) -> None:
-        async def shut() -> None:
-            self._server.close()
-            for task in asyncio.all_tasks():
-                if task is not asyncio.current_task():
-                    task.cancel()
+        self._closed = True
+        with contextlib.suppress(OSError):
+            self._sock.shutdown(socket.SHUT_RDWR)
+        self._sock.close()
+        self._thread.join(timeout=5)
 
-        if self._thread.is_alive():
-            asyncio.run_coroutine_threadsafe(shut(), self._loop).result(timeout=5)
-            self._loop.call_soon_threadsafe(self._loop.stop)
-            self._thread.join(timeout=5)
+    def _accept(self) -> None:
+        while not self._closed:
+            try:
+                conn, peer = self._sock.accept()
+            except OSError:
+                return
+            address = str(peer[0])
+            with self._lock:
+                full = self._open[address] >= PER_ADDRESS or self._waiting >= MAX_WAITING
+                if not full:
+                    self._open[address] += 1
+                    self._waiting += 1
+            if full:
+                self._refuse(conn)
+                continue
+            threading.Thread(target=self._client, args=(conn, address), daemon=True).start()
 
-    async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        peer = writer.get_extra_info("peername")
-        address = str(peer[0]) if isinstance(peer, tuple) else ""
-        if self._open[address] >= PER_ADDRESS:
+    def _refuse(self, conn: socket.socket) -> None:
+        with self._lock:
             self.refused += 1
-            writer.close()
-            return
-        self._open[address] += 1
+        conn.close()
+
+    def _client(self, conn: socket.socket, address: str) -> None:
         try:
-            hello = await _client_hello(reader)
+            hello = _client_hello(conn)
+            with self._lock:
+                self._waiting -= 1
             if hello is None:
-                self.refused += 1
-                writer.close()
+                self._refuse(conn)
                 return
             try:
-                up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.inner)
+                up = socket.create_connection(("127.0.0.1", self.inner), timeout=HELLO_S)
             except OSError:
-                writer.close()
+                conn.close()
                 return
-            self.passed += 1
-            up_writer.write(hello)
-            await asyncio.gather(pipe(reader, up_writer), pipe(up_reader, writer))
+            with self._lock:
+                self.passed += 1
+            for s in (conn, up):
+                s.settimeout(None)
+                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            up.sendall(hello)
+            back = threading.Thread(target=relay, args=(up, conn), daemon=True)
+            back.start()
+            relay(conn, up)
+            back.join()
         finally:
-            self._open[address] -= 1
-            if not self._open[address]:
-                del self._open[address]
+            with self._lock:
+                self._open[address] -= 1
+                if not self._open[address]:
+                    del self._open[address]
 
 
-async def _client_hello(reader: asyncio.StreamReader) -> bytes | None:
+def _client_hello(conn: socket.socket) -> bytes | None:
     """The client's first TLS record if it is a whole handshake record sent within
     :data:`HELLO_S`, else None."""
+    conn.settimeout(HELLO_S)
     try:
-        head = await asyncio.wait_for(reader.readexactly(5), HELLO_S)
-        length = int.from_bytes(head[3:5], "big")
-        if head[0] != 0x16 or head[1] != 0x03 or not 0 < length <= MAX_RECORD:
+        head = _exactly(conn, 5)
+        length = int.from_bytes(head[3:5], "big") if head else 0
+        if head is None or head[0] != 0x16 or head[1] != 0x03 or not 0 < length <= MAX_RECORD:
             return None  # not a TLS handshake record
-        body = await asyncio.wait_for(reader.readexactly(length), HELLO_S)
-    except (asyncio.IncompleteReadError, asyncio.TimeoutError, ConnectionError):
+        body = _exactly(conn, length)
+    except OSError:  # a timeout too
         return None
-    return head + body
+    return None if body is None else head + body
+
+
+def _exactly(conn: socket.socket, n: int) -> bytes | None:
+    data = b""
+    while len(data) < n:
+        chunk = conn.recv(n - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return data
+
+
+def relay(src: socket.socket, dst: socket.socket) -> None:
+    """Copy ``src`` to ``dst`` until either closes; then close both ways of ``dst``."""
+    try:
+        while data := src.recv(64 * 1024):
+            dst.sendall(data)
+    except OSError:
+        pass
+    finally:
+        with contextlib.suppress(OSError):
+            dst.shutdown(socket.SHUT_RDWR)
+        dst.close()
 
 
 async def pipe(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-    """Copy until either side closes; ``drain`` bounds what waits in our buffer."""
+    """Copy until either side closes; ``drain`` bounds what waits in our buffer (the view's
+    front, which serves a browser, not a robot's link)."""
     try:
         while data := await reader.read(64 * 1024):
             writer.write(data)

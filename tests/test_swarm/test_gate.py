@@ -3,6 +3,7 @@ a whole TLS handshake record, and then byte for byte."""
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
 import time
@@ -25,9 +26,11 @@ def _echo_server() -> tuple[socket.socket, list[bytes]]:
             except OSError:
                 return
             with conn:
-                data = conn.recv(65536)
+                data = b""
+                while chunk := conn.recv(65536):  # until the client is done
+                    data += chunk
+                    conn.sendall(chunk)
                 got.append(data)
-                conn.sendall(data)
 
     threading.Thread(target=serve, daemon=True).start()
     return server, got
@@ -41,15 +44,19 @@ def test_only_a_tls_handshake_is_passed_through() -> None:
             with socket.create_connection(("127.0.0.1", gate.port), 5) as s:
                 s.sendall(junk)
                 s.shutdown(socket.SHUT_WR)
-                assert s.recv(100) == b""  # closed by the gate
+                with contextlib.suppress(ConnectionResetError):  # closed with bytes unread
+                    assert s.recv(100) == b""  # closed by the gate
         with socket.create_connection(("127.0.0.1", gate.port), 5) as s:
             s.sendall(HELLO + b" and more")
+            s.shutdown(socket.SHUT_WR)
             echoed = b""
-            while len(echoed) < len(HELLO) + 9:
-                echoed += s.recv(100)
+            while chunk := s.recv(100):
+                echoed += chunk
         assert echoed == HELLO + b" and more"
         deadline = time.monotonic() + 5
         while gate.refused < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        while not got and time.monotonic() < deadline:
             time.sleep(0.01)
         assert gate.refused == 3 and gate.passed == 1 and got == [HELLO + b" and more"]
     finally:

@@ -219,9 +219,11 @@ def test_a_connection_burst_at_start_does_not_stop_the_run(yardsticks, tmp_path)
     for t in threads:
         t.join()
     closed = int(_log(tmp_path / "burst", "field").split("its gate closed ")[1].split()[0])
-    assert count[0] > 1000 and closed > 1000, (count, closed)  # the premise: it happened
+    # the premise: more than 30 s of Zenoh's 100 ms sleeps, the robots' wait for the field
+    assert count[0] > 300 and closed > 300, (count, closed)
     assert result["all_found"] and not result["robots_lost"]
     print(
         f"burst: {count[0]} connections, {closed} closed by the gate; the run took "
-        f"{took:.1f} s, {result['iterations']} iterations"
+        f"{took:.1f} s against {yardsticks['took']:.1f} s unattacked, "
+        f"{result['iterations']} iterations"
     )
