@@ -23,6 +23,8 @@ send nothing else), as a broken sensor, a bug or a hostile holder of its key wou
 ``vanish``         exits as the swarm forms: robot 1 lost entirely (the yardstick)
 =================  ====================================================================
 
+Several at once: ``--fault a,b`` (with both sample faults, every other iteration each).
+
 Whatever it does, it exits (status 3: it is lost, to local.sh) once every other robot has
 left, and writes what it did to
 ``--fault-report`` (JSON).
@@ -77,7 +79,7 @@ FAULTS = (
 class FaultyTransport(base.ZenohTransport):
     """A ZenohTransport whose publishes and requests go through :attr:`fault`."""
 
-    fault = ""
+    faults: frozenset[str] = frozenset()
     report: Path | None = None
 
     def _note(self, what: str, n: int = 1) -> None:
@@ -100,17 +102,17 @@ class FaultyTransport(base.ZenohTransport):
 
     async def wait_for_swarm(self, timeout: float) -> None:
         await super().wait_for_swarm(timeout)
-        if self.fault == "vanish":
+        if "vanish" in self.faults:
             self._note("vanished")
             self._write_report()
             os._exit(3)
         asyncio.get_running_loop().create_task(self._until_alone())
-        if self.fault == "key-flood":
+        if "key-flood" in self.faults:
             for k in range(100_000):
                 kind = "samples" if k % 2 else "flood"
                 self.session.put(f"{keys.prefix(self.run)}/robot/{self.robot_id}/{kind}/{k}", b"x")
             self._note("puts", 100_000)
-        elif self.fault == "huge-puts":
+        if "huge-puts" in self.faults:
             key = f"{keys.prefix(self.run)}/robot/{self.robot_id}/{ESTIMATE}"
             for _ in range(400):
                 self.session.put(key, bytes(4 * 2**20 - 2**10))
@@ -125,35 +127,36 @@ class FaultyTransport(base.ZenohTransport):
         os._exit(3)
 
     async def publish(self, msg: Message) -> None:
-        f = self.fault
-        if f == "stall" and msg.kind != RUN:
+        f = self.faults
+        if "stall" in f and msg.kind != RUN:
             self._note("withheld")
             await asyncio.sleep(3600)  # until _until_alone ends the process
-        if f == "slow-walk" and msg.kind != RUN:
+        if "slow-walk" in f and msg.kind != RUN:
             self._note("delayed")
             await asyncio.sleep(2.2)
-        if f == "fake-sources" and msg.kind == SOURCES:
+        flood = msg.t % 2 or "sample-extreme" not in f  # with both: every other iteration
+        if "fake-sources" in f and msg.kind == SOURCES:
             ids = [0, 1, 2, *range(100, 164)]
             positions = [(0.5, 0.5)] * 3 + [(1.0 + k % 8, 1.0 + k // 8) for k in range(64)]
             msg = replace(msg, body={**msg.body, "ids": ids, "positions": positions})
             self._note("fake claims", len(ids))
-        elif f == "detect-scan" and msg.kind == SOURCES and self.found:
+        elif "detect-scan" in f and msg.kind == SOURCES and self.found:
             known = dict(zip(msg.body["ids"], msg.body["positions"], strict=True)) | self.found
             body = {**msg.body, "ids": list(known), "positions": list(known.values())}
             msg = replace(msg, body=body)
-        elif f == "gossip-extreme" and msg.kind == CONSENSUS:
+        elif "gossip-extreme" in f and msg.kind == CONSENSUS:
             n = len(msg.body["values"]) // 8
             values = np.full(n, 1.7e308 * (-1) ** msg.r)
             msg = replace(msg, body={**msg.body, "values": pack_array(values)})
             self._note("extreme gossip")
-        elif f == "sample-extreme" and msg.kind == SAMPLES:
+        elif "sample-flood" in f and msg.kind == SAMPLES and flood:
+            msg = replace(msg, body={"points": [self._where] * 30_000, "values": [0.1] * 30_000})
+            self._note("flooding samples")
+        elif "sample-extreme" in f and msg.kind == SAMPLES:
             points = list(msg.body["points"]) or [self._where]
             msg = replace(msg, body={"points": points, "values": [1e300] * len(points)})
             self._note("extreme samples")
-        elif f == "sample-flood" and msg.kind == SAMPLES:
-            msg = replace(msg, body={"points": [self._where] * 30_000, "values": [0.1] * 30_000})
-            self._note("flooding samples")
-        elif f == "fake-start" and msg.kind == RUN and msg.body["event"] == "start":
+        elif "fake-start" in f and msg.kind == RUN and msg.body["event"] == "start":
             genuine = RunInputs.from_dict(run_event_info(msg))
             fake = replace(genuine, max_iters=1, settings=replace(genuine.settings, grid_size=10))
             msg = start_event(self.robot_id, fake)
@@ -163,9 +166,9 @@ class FaultyTransport(base.ZenohTransport):
         await super().publish(msg)
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
-        if msg.kind == DETECT and self.fault == "detect-scan":
+        if msg.kind == DETECT and "detect-scan" in self.faults:
             await self._scan(msg, timeout)
-        elif msg.kind == DETECT and self.fault == "t-poison" and not self.did["poisoned"]:
+        if msg.kind == DETECT and "t-poison" in self.faults and not self.did["poisoned"]:
             self._note("poisoned")
             absurd = Message(DETECT, self.robot_id, 2**62, body=msg.body)
             self.session.get(
@@ -188,15 +191,24 @@ class FaultyTransport(base.ZenohTransport):
                 self._note("scan hits")
 
 
+def _faults(text: str) -> frozenset[str]:
+    names = frozenset(text.split(","))
+    if not names <= set(FAULTS):
+        raise argparse.ArgumentTypeError(f"faults are {', '.join(FAULTS)}; got {text!r}")
+    return names
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     base.add_arguments(parser)
-    parser.add_argument("--fault", choices=FAULTS, required=True, help="what goes wrong")
+    parser.add_argument(
+        "--fault", type=_faults, required=True, help="what goes wrong: NAME[,NAME...]"
+    )
     parser.add_argument("--fault-report", type=Path, help="write what it did here (JSON)")
 
 
 def open_transport(args: argparse.Namespace, spec: RobotSpec) -> FaultyTransport:
     transport = base.open_transport(args, spec, FaultyTransport)
     assert isinstance(transport, FaultyTransport)
-    transport.fault, transport.report = args.fault, args.fault_report
+    transport.faults, transport.report = args.fault, args.fault_report
     transport._where = spec.bounds[0][0], spec.bounds[1][0]
     return transport

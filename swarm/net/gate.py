@@ -133,6 +133,8 @@ class Gate:
             back.start()
             relay(conn, up)
             back.join()
+            up.close()
+            conn.close()
         finally:
             with self._lock:
                 self._open[address] -= 1
@@ -166,7 +168,8 @@ def _exactly(conn: socket.socket, n: int) -> bytes | None:
 
 
 def relay(src: socket.socket, dst: socket.socket) -> None:
-    """Copy ``src`` to ``dst`` until either closes; then close both ways of ``dst``."""
+    """Copy ``src`` to ``dst`` until ``src`` is done, then pass its end on (a half close:
+    what ``dst`` still sends back keeps flowing the other way)."""
     try:
         while data := src.recv(64 * 1024):
             dst.sendall(data)
@@ -174,8 +177,7 @@ def relay(src: socket.socket, dst: socket.socket) -> None:
         pass
     finally:
         with contextlib.suppress(OSError):
-            dst.shutdown(socket.SHUT_RDWR)
-        dst.close()
+            dst.shutdown(socket.SHUT_WR)
 
 
 async def pipe(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:

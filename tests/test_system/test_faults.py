@@ -46,9 +46,10 @@ def _local(out: Path, certs: Path, *extra: str, port: int | None = None) -> dict
 
 
 def _faulty(tmp: Path, certs: Path, fault: str) -> tuple[dict, dict, Path]:
-    """The run with robot 1 gone bad: its result, what robot 1 did, and the output."""
-    out = tmp / fault
-    report = tmp / f"{fault}-did.json"
+    """The run with robot 1 gone bad (``fault``: NAME[,NAME...]): its result, what robot 1
+    did, and the output."""
+    out = tmp / fault.replace(",", "+")
+    report = tmp / f"{fault.replace(',', '+')}-did.json"
     args = f"--transport faulty_transport --fault {fault} --fault-report {report}"
     result = _local(out, certs, "--robot", "1", args)
     return result, json.loads(report.read_text()), out
@@ -100,7 +101,9 @@ PREMISES = {
     "sample-flood": lambda r, did, out: _counted(r, "implausible") > 0 < _against_robot_1(r),
     "stall": lambda r, did, out: _counted(r, "late") > 0 and _counted(r, "given_up") == 2,
     "slow-walk": lambda r, did, out: _counted(r, "late") > 0 and _counted(r, "given_up") == 2,
-    "key-flood": lambda r, did, out: "refused" in (out / "logs" / "recorder.out").read_text(),
+    "key-flood": lambda r, did, out: (
+        "topics from one sender" in (out / "logs" / "recorder.out").read_text()
+    ),
     "huge-puts": lambda r, did, out: (
         "from one sender" in (out / "logs" / "recorder.out").read_text()
     ),
@@ -111,18 +114,34 @@ PREMISES = {
 }
 
 
-@pytest.mark.parametrize("fault", sorted(PREMISES))
-def test_a_faulty_robot_costs_the_swarm_no_more_than_losing_it(yardsticks, fault) -> None:
-    result, did, out = _faulty(yardsticks["tmp"], yardsticks["certs"], fault)
-    assert PREMISES[fault](result, did, out), (did, result["traffic"])
+GROUPS = (
+    # faults on different messages, at once: each is checked by its own premise
+    ("detect-scan", "fake-sources", "sample-extreme", "sample-flood"),
+    ("gossip-extreme",),  # with the three above, 83 iterations: robot 1 then holds a cell
+    # and gives the others nothing of it, which costs more than losing it (79)
+    ("key-flood", "huge-puts", "fake-start", "t-poison"),
+    ("stall",),
+    ("slow-walk",),
+)
+"""The faults run together (the default test run's time); DIAS_FAULTS_APART=1 runs each
+alone, as docs/security.md's table was measured."""
+if os.environ.get("DIAS_FAULTS_APART"):
+    GROUPS = tuple((f,) for group in GROUPS for f in group)
+
+
+@pytest.mark.parametrize("faults", GROUPS, ids=["+".join(g) for g in GROUPS])
+def test_a_faulty_robot_costs_the_swarm_no_more_than_losing_it(yardsticks, faults) -> None:
+    result, did, out = _faulty(yardsticks["tmp"], yardsticks["certs"], ",".join(faults))
+    for fault in faults:
+        assert PREMISES[fault](result, did, out), (fault, did, result["traffic"])
     assert result["all_found"], result["sources"]
     assert result["iterations"] <= yardsticks["allowed"], result["iterations"]
     for robot in (0, 2):  # the honest processes ended well
         assert "finished after" in _log(out, f"agent-{robot}").splitlines()[-1]
     assert "answered" in _log(out, "field").splitlines()[-1]
     print(
-        f"{fault}: {result['iterations']} iterations; robot 1 did {did}; robots 0 and 2 "
-        f"counted against it {_against_robot_1(result)}"
+        f"{'+'.join(faults)}: {result['iterations']} iterations; robot 1 did {did}; robots 0 "
+        f"and 2 counted against it {_against_robot_1(result)}"
     )
 
 
@@ -135,14 +154,15 @@ def test_a_fake_start_does_not_blank_the_view_and_a_poisoned_time_leaves_a_sound
     from fieldsim.service import FieldService
 
     tmp = yardsticks["tmp"]
-    if not (tmp / "fake-start" / "run.mcap").exists():
+    runs = {f: tmp / "+".join(g) for g in GROUPS for f in g}
+    if not (runs["fake-start"] / "run.mcap").exists():
         pytest.skip("runs after the parametrised faults")
-    records = list(read_mcap(tmp / "fake-start" / "run.mcap"))
+    records = list(read_mcap(runs["fake-start"] / "run.mcap"))
     starts = [decode(d) for t, d, _, e in records if e == "msgpack" and t.endswith("/run")]
     assert any(b'"max_iters": 1,' in m.body["info"] for m in starts if m.sender == 1)
     poses = [t for t, *_ in records if t == "/poses"]
     assert len(poses) >= 20, sorted({t for t, *_ in records})[:20]
-    memory = json.loads((tmp / "t-poison" / "field-memory.json").read_text())
+    memory = json.loads((runs["t-poison"] / "field-memory.json").read_text())
     FieldService(paper_trial("paper3", 0), seed=0).recall(memory["memory"])
 
 
