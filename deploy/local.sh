@@ -50,6 +50,7 @@ output:                  --out DIR   (default runs/local-<run>; inside a Python 
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
                          --start-timeout SECONDS (default 30)
                          --quiet     no progress bar and no notes (errors only)
+                         --no-figure no run.png (the result and the recording only)
 environment:             DIAS_BIN: folder of the dias-* commands (default: where dias-agent is on PATH)
 
 exit status: 0 scored (lost robots are listed in result.json), 1 every robot lost or the
@@ -63,7 +64,7 @@ die() { echo "local.sh: error: $*" >&2; exit 2; }
 
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
 declare -A ROBOT_EXTRA=()
-OUT="" RUN="local-$$" QUIET=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
+OUT="" RUN="local-$$" QUIET=0 NO_FIGURE=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
@@ -86,6 +87,7 @@ while [ $# -gt 0 ]; do
     --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
     --start-timeout) [ $# -ge 2 ] || die "--start-timeout needs a value"; TIMEOUT="$2"; shift 2 ;;
     --quiet) QUIET=1; shift ;;
+    --no-figure) NO_FIGURE=1; shift ;;
     --insecure) SECURE=0; shift ;;
     --certs) [ $# -ge 2 ] || die "--certs needs a value"; GIVEN_CERTS="$2"; shift 2 ;;
     --port) [ $# -ge 2 ] || die "--port needs a value"; PORT="$2"; shift 2 ;;

@@ -81,5 +81,6 @@ finish_run() {
   # finish event in the recording (the recorder died)
   local REPORT=(--out "$OUT" --finished "$(IFS=,; echo "${FINISHED[*]}")")
   [ "$QUIET" = 1 ] && REPORT+=(--quiet)
+  [ "${NO_FIGURE:-0}" = 1 ] && REPORT+=(--no-figure)
   "$BIN/dias-report" "$OUT/run.mcap" "${REPORT[@]}"
 }

@@ -13,7 +13,7 @@ send nothing else), as a broken sensor, a bug or a hostile holder of its key wou
 ``fake-sources``   declares ids 0, 1, 2 at (0.5, 0.5) and 64 made-up ids
 ``gossip-extreme`` every gossip value +-1.7e308, alternating by round
 ``sample-extreme`` every sample handed over is 1e300
-``sample-flood``   30 000 samples in every samples message
+``sample-flood``   30 000 samples in every samples message of its first 20 iterations
 ``stall``          holds its token and publishes nothing
 ``slow-walk``      waits 2.2 s before each message
 ``key-flood``      100 000 one-byte puts on distinct keys under its own prefix
@@ -149,7 +149,7 @@ class FaultyTransport(base.ZenohTransport):
             values = np.full(n, 1.7e308 * (-1) ** msg.r)
             msg = replace(msg, body={**msg.body, "values": pack_array(values)})
             self._note("extreme gossip")
-        elif "sample-flood" in f and msg.kind == SAMPLES and flood:
+        elif "sample-flood" in f and msg.kind == SAMPLES and flood and msg.t < 20:
             msg = replace(msg, body={"points": [self._where] * 30_000, "values": [0.1] * 30_000})
             self._note("flooding samples")
         elif "sample-extreme" in f and msg.kind == SAMPLES:

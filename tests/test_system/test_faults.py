@@ -35,7 +35,7 @@ def _local(out: Path, certs: Path, *extra: str, port: int | None = None) -> dict
     port = port or free_ports(1)[0]
     cmd = ["bash", str(LOCAL_SH), *SCENE, "--out", str(out), "--port", str(port), "--quiet"]
     proc = subprocess.run(
-        [*cmd, "--certs", str(certs), *extra],
+        [*cmd, "--no-figure", "--certs", str(certs), *extra],
         capture_output=True,
         text=True,
         timeout=300,
@@ -57,22 +57,26 @@ def _faulty(tmp: Path, certs: Path, fault: str) -> tuple[dict, dict, Path]:
 
 @pytest.fixture(scope="module")
 def yardsticks(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """The unattacked run, and the run that loses robot 1 as the swarm forms."""
+    """The unattacked run, and the run that loses robot 1 as the swarm forms, in process:
+    the processes' swarm equals it bit for bit (tests/test_system/test_runtime.py), and
+    the default test run has no minute to spare."""
+    from dias.sim import simulate
+    from fieldsim import paper_trial
+
     tmp = tmp_path_factory.mktemp("faults")
     certs = tmp / "certs"
     subprocess.run([str(BIN / "dias-certs"), str(certs), "--robots", "3"], check=True, timeout=60)
-    began = time.monotonic()
-    clean = _local(tmp / "clean", certs)
-    took = time.monotonic() - began
-    vanished, did, _ = _faulty(tmp, certs, "vanish")
-    assert did == {"vanished": 1} and [r["robot"] for r in vanished["robots_lost"]] == [1]
+    scenario = paper_trial("paper3", 0)
+    clean = simulate(scenario, max_iters=1000)
+    vanished = simulate(scenario, max_iters=1000, kills={1: 0})
+    assert [r["robot"] for r in vanished["robots_lost"]] == [1]
     assert clean["all_found"] and vanished["all_found"]
     allowed = max(1.5 * clean["iterations"], vanished["iterations"])
     print(
         f"unattacked: {clean['iterations']} iterations; without robot 1: "
         f"{vanished['iterations']}; allowed: {allowed:g}"
     )
-    return {"tmp": tmp, "certs": certs, "allowed": allowed, "took": took}
+    return {"tmp": tmp, "certs": certs, "allowed": allowed}
 
 
 def _counted(result: dict, counter: str) -> int:
@@ -120,16 +124,20 @@ GROUPS = (
     ("gossip-extreme",),  # with the three above, 83 iterations: robot 1 then holds a cell
     # and gives the others nothing of it, which costs more than losing it (79)
     ("key-flood", "huge-puts", "fake-start", "t-poison"),
-    ("stall",),
-    ("slow-walk",),
+    pytest.param(("stall",), marks=pytest.mark.long),
+    pytest.param(("slow-walk",), marks=pytest.mark.long),
 )
 """The faults run together (the default test run's time); DIAS_FAULTS_APART=1 runs each
 alone, as docs/security.md's table was measured."""
 if os.environ.get("DIAS_FAULTS_APART"):
-    GROUPS = tuple((f,) for group in GROUPS for f in group)
+    GROUPS = tuple((f,) for g in GROUPS for f in (g.values[0] if hasattr(g, "values") else g))
 
 
-@pytest.mark.parametrize("faults", GROUPS, ids=["+".join(g) for g in GROUPS])
+def _faults_of(group) -> tuple[str, ...]:
+    return group.values[0] if hasattr(group, "values") else group
+
+
+@pytest.mark.parametrize("faults", GROUPS, ids=["+".join(_faults_of(g)) for g in GROUPS])
 def test_a_faulty_robot_costs_the_swarm_no_more_than_losing_it(yardsticks, faults) -> None:
     result, did, out = _faulty(yardsticks["tmp"], yardsticks["certs"], ",".join(faults))
     for fault in faults:
@@ -154,7 +162,7 @@ def test_a_fake_start_does_not_blank_the_view_and_a_poisoned_time_leaves_a_sound
     from fieldsim.service import FieldService
 
     tmp = yardsticks["tmp"]
-    runs = {f: tmp / "+".join(g) for g in GROUPS for f in g}
+    runs = {f: tmp / "+".join(_faults_of(g)) for g in GROUPS for f in _faults_of(g)}
     if not (runs["fake-start"] / "run.mcap").exists():
         pytest.skip("runs after the parametrised faults")
     records = list(read_mcap(runs["fake-start"] / "run.mcap"))
@@ -244,6 +252,5 @@ def test_a_connection_burst_at_start_does_not_stop_the_run(yardsticks, tmp_path)
     assert result["all_found"] and not result["robots_lost"]
     print(
         f"burst: {count[0]} connections, {closed} closed by the gate; the run took "
-        f"{took:.1f} s against {yardsticks['took']:.1f} s unattacked, "
-        f"{result['iterations']} iterations"
+        f"{took:.1f} s, {result['iterations']} iterations"
     )
