@@ -194,6 +194,7 @@ while not Path(stop).exists():
 """
 
 
+@pytest.mark.long  # racy: on a loaded machine robot 1 may start before the copy's token
 def test_a_second_session_under_robot_1s_identity_does_not_keep_robot_1_out(
     yardsticks, tmp_path
 ) -> None:
