@@ -89,6 +89,7 @@ class Brain:
         self.samples = SampleSet()
         self.budget = SampleBudget(sensor_range, transport.stats)
         self.patience = Patience(transport, self.settings.peer_budget, self.settings.late_limit)
+        self._bounds: np.ndarray | None = None  # on a neighbour's gossip (_gossip_bounds)
         self.visited: list[np.ndarray] = []  # where any robot was, as the state messages said
         self.known: dict[int, tuple[float, float]] = {}  # declared source id -> position
         self.positions: dict[int, np.ndarray] = {}
@@ -296,8 +297,15 @@ class Brain:
             rounds,
             self.settings.gossip_timeout or self.settings.timeout,
             weighting=self.settings.consensus_weights,
-            bounds=contract.gossip_bounds(self.policy, self.view, local.size),
+            bounds=self._gossip_bounds(local.size),
         )
+
+    def _gossip_bounds(self, size: int) -> np.ndarray:
+        """The policy's bounds on a neighbour's gossip, asked once (they depend on its
+        settings and the vector's length only)."""
+        if self._bounds is None or self._bounds.size != size:
+            self._bounds = contract.gossip_bounds(self.policy, self.view, size)
+        return self._bounds
 
     def move(self, decision: Decision) -> None:
         """Apply the decision's control, or steer to its target (no target: hold here).  A

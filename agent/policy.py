@@ -223,7 +223,7 @@ def gossip_bounds(policy: Policy, view: RobotView, size: int) -> np.ndarray:
         bounds = np.asarray(method(view), dtype=float)
     except (TypeError, ValueError):
         bounds = np.empty(0)
-    if bounds.shape != (size,) or not np.all(bounds > 0) or np.isnan(bounds).any():
+    if bounds.shape != (size,) or not np.all(bounds > 0):  # NaN fails > 0
         raise PolicyError(
             f"policy {policy.name!r}: gossip_bounds() must return {size} positive numbers, "
             f"one per gossiped element, got {_short(bounds)}"

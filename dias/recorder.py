@@ -79,36 +79,33 @@ class Admission:
 
     def admit(self, key: str, size: int, *, alive: bool = False) -> bool:
         with self._lock:
-            why = self._refusal(key, size, alive)
+            shaped = keys.parse_alive(key) is not None if alive else keys.is_topic(self.run, key)
+            sender = ("alive" if alive else key.split("/")[3]) if shaped else ""
+            event = key.endswith(f"/{RUN}") and self._events[sender] < MAX_SENDER_EVENTS
+            why = self._refusal(key, size, sender, event) if shaped else "not a key of the run"
             if why is not None:
                 self.refused[why] += 1
                 return False
-            sender = key.split("/")[3] if not alive else "alive"
             topics = self._topics.setdefault(sender, set())
             if key not in topics:
                 topics.add(key)
                 self.topics += 1
-                self._addressed[sender] += not alive and _addressed(key)
-            if key.endswith(f"/{RUN}") and self._events[sender] < MAX_SENDER_EVENTS:
+                self._addressed[sender] += _addressed(key)
+            if event:  # a start or finish: always, up to a few
                 self._events[sender] += 1
             else:
                 self._bytes[sender] += size
                 self.total += size
             return True
 
-    def _refusal(self, key: str, size: int, alive: bool) -> str | None:
-        shaped = keys.parse_alive(key) is not None if alive else keys.is_topic(self.run, key)
-        if not shaped:
-            return "not a key of the run"
-        sender = key.split("/")[3] if not alive else "alive"
-        topics = self._topics.get(sender, set())
-        if key not in topics:
+    def _refusal(self, key: str, size: int, sender: str, event: bool) -> str | None:
+        if key not in self._topics.get(sender, ()):
             if _addressed(key) and self._addressed[sender] >= MAX_SENDER_CHANNELS:
                 return f"over {MAX_SENDER_CHANNELS} topics from one sender"
             if self.topics >= MAX_CHANNELS:
                 return f"over {MAX_CHANNELS} topics"
-        if key.endswith(f"/{RUN}") and self._events[sender] < MAX_SENDER_EVENTS:
-            return None  # a start or finish: always, up to a few
+        if event:
+            return None
         if self._bytes[sender] + size > self.sender_bytes:
             return f"over {self.sender_bytes // 2**20} MB from one sender"
         if self.total + size > self.total_bytes:
@@ -117,7 +114,8 @@ class Admission:
 
 
 def _addressed(key: str) -> bool:
-    """``dias/<run>/robot/<id>/samples/<to>``: one topic per recipient."""
+    """``dias/<run>/robot/<id>/samples/<to>``: one topic per recipient (a run's topic or
+    liveliness key, so never another with 5 slashes)."""
     return key.count("/") == 5
 
 

@@ -31,7 +31,14 @@ NEVER = 2**63
 
 
 class Endpoint:
-    """Receive side of one robot's transport: decode, validate, lose, file."""
+    """Receive side of one robot's transport: decode, validate, lose, file.
+
+    ``simulated_time``: the brains share one event loop (the memory bus), so how long one
+    waits for another is how long the others took to compute, a matter of the machine,
+    not of the run; there nobody is late (a collect's ``patience`` costs are 0), and a run
+    stays a pure function of its inputs."""
+
+    simulated_time = False
 
     def __init__(
         self,
@@ -130,4 +137,9 @@ class Endpoint:
         timeout: float,
         patience: dict[int, float] | None = None,
     ) -> dict[int, Message]:
-        return await self.inbox.gather(kind, t, r, peers, timeout, self.alive, patience)
+        if not self.simulated_time:
+            return await self.inbox.gather(kind, t, r, peers, timeout, self.alive, patience)
+        got = await self.inbox.gather(kind, t, r, peers, timeout, self.alive)
+        if patience is not None:  # nobody is late in simulated time
+            patience.update(dict.fromkeys(patience, 0.0))
+        return got

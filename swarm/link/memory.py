@@ -119,6 +119,7 @@ class MemoryTransport(Endpoint):
     """One robot's endpoint on a :class:`MemoryBus`; implements swarm.link.transport.Transport."""
 
     label = "the memory bus"
+    simulated_time = True
 
     def __init__(self, bus: MemoryBus, robot_id: int, window: int = 2) -> None:
         super().__init__(robot_id, bus.n_robots, bus.loss, bus.bounds, window, MEMORY_RUN)
@@ -156,23 +157,6 @@ class MemoryTransport(Endpoint):
             self.stats.timeouts += 1
             return None
         return self._reply(msg, encode(reply, n_robots=self.bus.n_robots))
-
-    async def collect(
-        self,
-        kind: str,
-        t: int,
-        r: int,
-        peers: Iterable[int],
-        timeout: float,
-        patience: dict[int, float] | None = None,
-    ) -> dict[int, Message]:
-        """As every transport's, except that nobody is ever late: the brains share one
-        loop, so how long one waits for another is how long the others took to compute,
-        a matter of the machine, not of the run (which stays a pure function of its inputs)."""
-        got = await self.inbox.gather(kind, t, r, peers, timeout, self.alive)
-        if patience is not None:
-            patience.update(dict.fromkeys(patience, 0.0))
-        return got
 
     def alive(self) -> frozenset[int]:
         return self.bus.alive()

@@ -146,11 +146,10 @@ class Intake:
             sender = self.sender_of(key)
             with self._lock:
                 waiting = self._from.get(sender, 0)
-                if n > max_bytes or self.pending + n > self.max_pending:
-                    reason = "oversized" if n > max_bytes else "overflow"
-                    self.stats.reject(sender, reason)
+                if n > max_bytes:
+                    self.stats.reject(sender, "oversized")
                     return
-                if waiting + n > self.max_pending // 4:
+                if self.pending + n > self.max_pending or waiting + n > self.max_pending // 4:
                     self.stats.reject(sender, "overflow")
                     return
                 if self.admit is not None and not self.admit(key, n):
