@@ -21,13 +21,15 @@ send nothing else), as a broken sensor, a bug or a hostile holder of its key wou
 ``fake-start``     its start event claims 1 iteration and a 10-point grid
 ``t-poison``       a detect at t = 2^62 (invalid) and at t = 10^7 (far ahead)
 ``vanish``         exits as the swarm forms: robot 1 lost entirely (the yardstick)
+``copied-key``     not a fault but its victim: the genuine robot whose key a second
+                   session holds; it asks whether its id is taken only once the copy's
+                   token reaches it (the second-session test's order), then runs honestly
 =================  ====================================================================
 
 Several at once: ``--fault a,b`` (with both sample faults, every other iteration each).
 
-Whatever it does, it exits (status 3: it is lost, to local.sh) once every other robot has
-left, and writes what it did to
-``--fault-report`` (JSON).
+Whatever fault it has, it exits (status 3: it is lost, to local.sh) once every other robot
+has left, and writes what it did to ``--fault-report`` (JSON).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ import argparse
 import asyncio
 import json
 import os
+import time
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
@@ -73,6 +76,7 @@ FAULTS = (
     "fake-start",
     "t-poison",
     "vanish",
+    "copied-key",
 )
 
 
@@ -106,7 +110,8 @@ class FaultyTransport(base.ZenohTransport):
             self._note("vanished")
             self._write_report()
             os._exit(3)
-        asyncio.get_running_loop().create_task(self._until_alone())
+        if self.faults - {"copied-key"}:
+            asyncio.get_running_loop().create_task(self._until_alone())
         if "key-flood" in self.faults:
             for k in range(100_000):
                 kind = "samples" if k % 2 else "flood"
@@ -117,6 +122,16 @@ class FaultyTransport(base.ZenohTransport):
             for _ in range(400):
                 self.session.put(key, bytes(4 * 2**20 - 2**10))
             self._note("puts", 400)
+
+    def _id_in_use(self) -> bool:
+        if "copied-key" not in self.faults:
+            return super()._id_in_use()
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if super()._id_in_use():
+                return True
+            time.sleep(0.05)
+        return False
 
     async def _until_alone(self) -> None:
         """Exit once every other robot has left: a stalled robot would otherwise hold its

@@ -194,7 +194,6 @@ while not Path(stop).exists():
 """
 
 
-@pytest.mark.long  # racy: on a loaded machine robot 1 may start before the copy's token
 def test_a_second_session_under_robot_1s_identity_does_not_keep_robot_1_out(
     yardsticks, tmp_path
 ) -> None:
@@ -208,7 +207,10 @@ def test_a_second_session_under_robot_1s_identity_does_not_keep_robot_1_out(
     )
     try:
         out = tmp_path / "second-session"
-        result = _local(out, yardsticks["certs"], "--run", "impostor", port=port)
+        # robot 1 asks whether its id is taken once the copy's token reaches it: in this
+        # order on any machine (else robot 1 may start first, and see nothing taken)
+        victim = ("--robot", "1", "--transport faulty_transport --fault copied-key")
+        result = _local(out, yardsticks["certs"], "--run", "impostor", *victim, port=port)
     finally:
         stop.touch()
         impostor.wait(30)
