@@ -118,26 +118,22 @@ PREMISES = {
 }
 
 
-GROUPS = (
+GROUPS: tuple[tuple[str, ...], ...] = (
     # faults on different messages, at once: each is checked by its own premise
     ("detect-scan", "fake-sources", "sample-extreme", "sample-flood"),
     ("gossip-extreme",),  # with the three above, 83 iterations: robot 1 then holds a cell
     # and gives the others nothing of it, which costs more than losing it (79)
     ("key-flood", "huge-puts", "fake-start", "t-poison"),
-    pytest.param(("stall",), marks=pytest.mark.long),
-    pytest.param(("slow-walk",), marks=pytest.mark.long),
+    ("stall",),
+    ("slow-walk",),
 )
 """The faults run together (the default test run's time); DIAS_FAULTS_APART=1 runs each
 alone, as docs/security.md's table was measured."""
 if os.environ.get("DIAS_FAULTS_APART"):
-    GROUPS = tuple((f,) for g in GROUPS for f in (g.values[0] if hasattr(g, "values") else g))
+    GROUPS = tuple((f,) for g in GROUPS for f in g)
 
 
-def _faults_of(group) -> tuple[str, ...]:
-    return group.values[0] if hasattr(group, "values") else group
-
-
-@pytest.mark.parametrize("faults", GROUPS, ids=["+".join(_faults_of(g)) for g in GROUPS])
+@pytest.mark.parametrize("faults", GROUPS, ids=["+".join(g) for g in GROUPS])
 def test_a_faulty_robot_costs_the_swarm_no_more_than_losing_it(yardsticks, faults) -> None:
     result, did, out = _faulty(yardsticks["tmp"], yardsticks["certs"], ",".join(faults))
     for fault in faults:
@@ -162,7 +158,7 @@ def test_a_fake_start_does_not_blank_the_view_and_a_poisoned_time_leaves_a_sound
     from fieldsim.service import FieldService
 
     tmp = yardsticks["tmp"]
-    runs = {f: tmp / "+".join(_faults_of(g)) for g in GROUPS for f in _faults_of(g)}
+    runs = {f: tmp / "+".join(g) for g in GROUPS for f in g}
     if not (runs["fake-start"] / "run.mcap").exists():
         pytest.skip("runs after the parametrised faults")
     records = list(read_mcap(runs["fake-start"] / "run.mcap"))
