@@ -52,21 +52,27 @@ MAX_SENDER_CHANNELS = 1_024
 MAX_SENDER_EVENTS = 32
 """``run`` events (start, finish) of one sender that are written even past its byte
 share, so that a robot that flooded is still seen to start and finish."""
-MAX_SENDER_MB = 256
+MAX_KIND_MB = 64
+"""Bytes of one kind of message from one sender (an honest robot's largest, its estimates,
+take about 9 MB per 1 000 iterations on the paper's grid).  Per kind, so that a flood of
+one kind leaves its sender's declarations and states recorded: with one budget per sender,
+robot 1's 4 MiB estimates once took its sources out of the record, and a source the swarm
+had found was scored as missed."""
 MAX_TOTAL_MB = 2048
 
 
 class Admission:
     """What the recorder writes: only the run's topics (:func:`swarm.wire.keys.is_topic`)
     and liveliness keys; from any one sender at most :data:`MAX_SENDER_CHANNELS`
-    ``samples/<to>`` topics and ``sender_bytes`` bytes (its start and finish always), and
-    :data:`MAX_CHANNELS` topics and ``total_bytes`` in all, so that no sender's traffic can
-    kill it or fill the disk (400 puts of 4 MiB made a 1.68 GB file in 24 s), nor crowd
-    the others out.  Called on Zenoh's threads; what it refuses is counted by reason."""
+    ``samples/<to>`` topics and ``kind_bytes`` bytes of each kind of message (its start
+    and finish always), and :data:`MAX_CHANNELS` topics and ``total_bytes`` in all, so that
+    no sender's traffic can kill it or fill the disk (400 puts of 4 MiB made a 1.68 GB file
+    in 24 s), nor crowd the others out.  Called on Zenoh's threads; what it refuses is
+    counted by reason."""
 
-    def __init__(self, run: str, sender_bytes: int, total_bytes: int) -> None:
+    def __init__(self, run: str, kind_bytes: int, total_bytes: int) -> None:
         self.run = run
-        self.sender_bytes = sender_bytes
+        self.kind_bytes = kind_bytes
         self.total_bytes = total_bytes
         self.refused: Counter[str] = Counter()
         self.total = 0
@@ -81,8 +87,13 @@ class Admission:
         with self._lock:
             shaped = keys.parse_alive(key) is not None if alive else keys.is_topic(self.run, key)
             sender = ("alive" if alive else key.split("/")[3]) if shaped else ""
+            budget = "alive" if alive else "/".join(key.split("/")[2:5])  # robot/<id>/<kind>
             event = key.endswith(f"/{RUN}") and self._events[sender] < MAX_SENDER_EVENTS
-            why = self._refusal(key, size, sender, event) if shaped else "not a key of the run"
+            why = (
+                self._refusal(key, size, sender, budget, event)
+                if shaped
+                else "not a key of the run"
+            )
             if why is not None:
                 self.refused[why] += 1
                 return False
@@ -94,11 +105,11 @@ class Admission:
             if event:  # a start or finish: always, up to a few
                 self._events[sender] += 1
             else:
-                self._bytes[sender] += size
+                self._bytes[budget] += size
                 self.total += size
             return True
 
-    def _refusal(self, key: str, size: int, sender: str, event: bool) -> str | None:
+    def _refusal(self, key: str, size: int, sender: str, budget: str, event: bool) -> str | None:
         if key not in self._topics.get(sender, ()):
             if _addressed(key) and self._addressed[sender] >= MAX_SENDER_CHANNELS:
                 return f"over {MAX_SENDER_CHANNELS} topics from one sender"
@@ -106,8 +117,8 @@ class Admission:
                 return f"over {MAX_CHANNELS} topics"
         if event:
             return None
-        if self._bytes[sender] + size > self.sender_bytes:
-            return f"over {self.sender_bytes // 2**20} MB from one sender"
+        if self._bytes[budget] + size > self.kind_bytes:
+            return f"over {self.kind_bytes // 2**20} MB of one kind from one sender"
         if self.total + size > self.total_bytes:
             return f"over {self.total_bytes // 2**20} MB in all"
         return None
@@ -166,12 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
         f"written (default {MAX_TOTAL_MB})",
     )
     p.add_argument(
-        "--max-sender-mb",
+        "--max-kind-mb",
         type=number(1, 2**30),
-        default=MAX_SENDER_MB,
+        default=MAX_KIND_MB,
         metavar="MB",
-        help="at most MB megabytes from any one robot (or the field), so that one faulty or "
-        f"hostile sender cannot crowd out the rest (default {MAX_SENDER_MB}); at most "
+        help="at most MB megabytes of each kind of message (state, estimate, ...) from any "
+        "one robot (or the field), so that one faulty or hostile sender cannot crowd out the "
+        f"rest, nor its flood of one kind its other kinds (default {MAX_KIND_MB}); at most "
         f"{MAX_CHANNELS} topics, and only the run's keys, are recorded",
     )
     add_view_argument(p)
@@ -288,7 +300,7 @@ async def record(
     if args.progress is not None:
         bar = None if args.progress == "auto" else args.progress == "bar"
         progress = SceneProgress(PROG, file=sys.stdout, bar=bar)
-    admission = Admission(args.run, int(args.max_sender_mb * 2**20), int(args.max_mb * 2**20))
+    admission = Admission(args.run, int(args.max_kind_mb * 2**20), int(args.max_mb * 2**20))
     rec = Recorder(
         log,
         stop,

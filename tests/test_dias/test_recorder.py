@@ -155,17 +155,19 @@ def test_exit_when_done_stops_after_the_last_robot_leaves(tmp_path: Path) -> Non
 
 
 def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path) -> None:
-    """1 MB estimates beyond robot 1's 2 MB share and the recording's 3 MB, then 12 000
-    one-byte puts on distinct valid keys under robot 1's prefix (100 000 once overflowed
-    MCAP's 16-bit channel ids) and 500 on keys no robot publishes.  The recorder writes
-    within every cap, says what it refused, and exits 0."""
+    """1 MB estimates beyond robot 1's 2 MB share of estimates and the recording's 3 MB, then
+    12 000 one-byte puts on distinct valid keys under robot 1's prefix (100 000 once
+    overflowed MCAP's 16-bit channel ids) and 500 on keys no robot publishes.  The recorder
+    writes within every cap, says what it refused, and exits 0; robot 1's state, sent after
+    its estimates' share is spent, is still written."""
     out = tmp_path / "flood.mcap"
     big = bytes(1_000_000)
-    with _recorder(out, "--max-sender-mb", "2", "--max-mb", "3", "--quiet") as (proc, ep):
+    with _recorder(out, "--max-kind-mb", "2", "--max-mb", "3", "--quiet") as (proc, ep):
         with _session(ep) as session:
             pub = _publisher(session, f"dias/{RUN}/robot/1/estimate")
             for _ in range(3):
-                pub.put(big)  # 2 written, then robot 1's share is spent
+                pub.put(big)  # 2 written, then robot 1's share of estimates is spent
+            session.put(f"dias/{RUN}/robot/1/state", b"x")  # another kind: written
             for _ in range(2):
                 session.put(f"dias/{RUN}/robot/2/estimate", big)  # 1 written: 3 MB in all
             for to in range(12_000):
@@ -180,12 +182,12 @@ def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path
 
     records = list(read_mcap(out))
     topics = {r[0] for r in records}
-    assert len(topics) == MAX + 2 and all(keys.is_topic(RUN, t) for t in topics)  # + estimates
+    assert len(topics) == MAX + 3 and all(keys.is_topic(RUN, t) for t in topics)  # + 2 + state
     sizes = {who: sum(len(r[1]) for r in records if f"/robot/{who}/" in r[0]) for who in (1, 2)}
     assert sizes[1] <= 2 * 2**20 and sum(sizes.values()) <= 3 * 2**20
-    assert sizes == {1: 2_000_000 + MAX, 2: 1_000_000}
+    assert sizes == {1: 2_000_000 + 1 + MAX, 2: 1_000_000}
     said = stdout.strip()
-    assert "refused 1: over 2 MB from one sender" in said, said
+    assert "refused 1: over 2 MB of one kind from one sender" in said, said
     assert "refused 1: over 3 MB in all" in said, said
     assert f"refused {12_000 - MAX}: over {MAX} topics from one sender" in said, said
     assert "refused 500: not a key of the run" in said, said
