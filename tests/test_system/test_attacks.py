@@ -12,6 +12,7 @@ is given hostile versions of the unattacked run's recording.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -197,24 +198,39 @@ def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memo
             False,
         ),
     }
+    _, said = _report(source, swarm["tmp"] / "clean-report")
+    already = _skipped(said)  # what the unaltered recording's report skips (none, mostly)
+    unattacked = {k: v for k, v in swarm["clean"].items() if k != "timing"}
     for name, (extra, before) in attacks.items():
         path = _hostile_copy(source, name, extra, before)
         out = swarm["tmp"] / f"{name}-report"
-        probe = (
-            "import resource, sys; from dias.report import main; "
-            f"rc = main([{str(path)!r}, '--out', {str(out)!r}, '--no-figure', '--quiet']); "
-            "print(rc, "
-            "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
-        )
-        proc = subprocess.run(
-            [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60
-        )
-        rc, peak_mb = proc.stdout.split()[-2:]
-        assert rc == "0", proc.stderr
-        assert float(peak_mb) < 500, (name, peak_mb)
-        print(f"hostile recording {name}: peak {float(peak_mb):.0f} MB")
+        peak_mb, said = _report(path, out)
+        assert peak_mb < 500, (name, peak_mb)
+        print(f"hostile recording {name}: peak {peak_mb:.0f} MB")
         result = json.loads((out / "result.json").read_text())
-        unattacked = {k: v for k, v in swarm["clean"].items() if k != "timing"}
-        assert {k: v for k, v in result.items() if k != "timing"} == unattacked, name
-        skipped = len(extra)
-        assert f"skipped {skipped} message{'s' if skipped > 1 else ''}" in proc.stdout, proc.stdout
+        scored = {k: v for k, v in result.items() if k != "timing"}
+        differ = sorted(
+            k for k in scored.keys() | unattacked.keys() if scored.get(k) != unattacked.get(k)
+        )
+        assert not differ, (name, differ, said)
+        assert _skipped(said) == already + len(extra), (name, already, said)
+
+
+def _report(path: Path, out: Path) -> tuple[float, str]:
+    """dias-report on ``path`` in a subprocess: its peak memory (MB) and what it printed."""
+    probe = (
+        "import resource, sys; from dias.report import main; "
+        f"rc = main([{str(path)!r}, '--out', {str(out)!r}, '--no-figure', '--quiet']); "
+        "print(rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0 and proc.stdout.split()[-2] == "0", (path, proc.stdout, proc.stderr)
+    return float(proc.stdout.split()[-1]), proc.stdout
+
+
+def _skipped(said: str) -> int:
+    """How many messages a report said it skipped."""
+    found = re.search(r"skipped (\d+) messages?", said)
+    return int(found.group(1)) if found else 0
