@@ -217,11 +217,16 @@ def test_a_hostile_recording_is_scored_as_the_run_was_quickly_and_in_little_memo
 
 
 def _report(path: Path, out: Path) -> tuple[float, str]:
-    """dias-report on ``path`` in a subprocess: its peak memory (MB) and what it printed."""
+    """dias-report on ``path`` in a subprocess: its peak memory (MB) and what it printed.
+
+    The peak is the kernel's high-water mark of the process's own memory (``VmHWM``), not
+    ``ru_maxrss``: Linux carries that over from the parent at fork and exec, so it gave
+    the test worker's size (524 MB in a worker that had run other tests) for the report's."""
     probe = (
-        "import resource, sys; from dias.report import main; "
+        "import re; from pathlib import Path; from dias.report import main; "
         f"rc = main([{str(path)!r}, '--out', {str(out)!r}, '--no-figure', '--quiet']); "
-        "print(rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+        "hwm = re.search(r'VmHWM:\\s+(\\d+) kB', Path('/proc/self/status').read_text()); "
+        "print(rc, int(hwm.group(1)) / 1024)"
     )
     proc = subprocess.run(
         [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120
