@@ -1,20 +1,23 @@
 """One robot's brain: Algorithm 1 of the paper, driven over a Transport.
 
-The brain is the only place where a robot's decisions are made, and it talks
-to its peers and to the field only through :class:`swarm.link.transport.Transport`
-messages.  The in-process swarm and the per-process Zenoh agent both run this
-class unchanged; given the same messages it computes the same bits.
+The brain is the only place where a robot's decisions are made.  It talks to its
+peers only through :class:`swarm.link.transport.Transport` messages, and senses and
+moves only through its :class:`agent.body.Body` (the paper's simulated robot by
+default, whose senses are the field server's).  The in-process swarm and the
+per-process Zenoh agent both run this class unchanged; given the same messages it
+computes the same bits.
 
 One iteration, in lockstep with the peers (each phase has a deadline):
 
-1. ``measure``  take a sample at the current position (the field answers);
+1. ``measure``  the body's sample at the current position;
 2. ``state``    exchange positions, compute the Voronoi cell and neighbours;
 3. ``samples``  hand own samples lying in a peer's cell to that peer, once (or, for a
                 policy with ``share_samples = "all"``, every own sample to every peer);
 4. estimate     fit the GP and predict mean and spread on the grid;
 5. ``consensus`` t_c rounds of neighbour averaging of the policy's vector;
-6. decide       the policy's hybrid controller, then one control step;
-7. ``detect`` / ``sources``  declare found sources and merge the peers';
+6. decide       the policy's hybrid controller, then one step of the body;
+7. ``detect`` / ``sources``  declare found sources and merge the peers' (the body
+                confirms them);
 8. ``estimate`` publish what an observer needs (cell, GP mean, mode);
 9. ``status``   ask the experiment supervisor whether the run is over.
 """
@@ -23,11 +26,12 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Mapping
 
 import numpy as np
 
 from agent import policy as contract
+from agent.bodies.sim import SimBody
+from agent.body import Body
 from agent.clock import ComputeClock
 from agent.consensus import average_consensus
 from agent.control.dynamics import DoubleIntegrator
@@ -45,10 +49,7 @@ from agent.settings import Settings
 from swarm.link.transport import Transport
 from swarm.wire.geometry import Bounds
 from swarm.wire.messages import (
-    CONFIRM,
-    DETECT,
     ESTIMATE,
-    MEASURE,
     SAMPLES,
     SOURCES,
     STATE,
@@ -72,9 +73,11 @@ class Brain:
         settings: Settings | None = None,
         seed: int = 0,
         sensor_range: tuple[float, float] | None = None,
+        body: Body | None = None,
     ) -> None:
         """``sensor_range``: what the robots' sensor can read (a peer's sample outside it is
-        dropped; None: any finite value)."""
+        dropped; None: any finite value); ``body``: the robot it drives (None: the
+        simulated one of the paper, at ``start``, sensing through the field server)."""
         contract.check_policy(policy)
         self.id = robot_id
         self.settings = settings or Settings()
@@ -84,7 +87,9 @@ class Brain:
         self.grid = Grid(bounds, self.settings.grid_size)
         self.dynamics = DoubleIntegrator()
         self.mpc = SeekingMPC(self.dynamics, horizon=policy.mpc.horizon, r=policy.mpc.r)
-        self.state = np.concatenate([self.grid.to_unit(start), np.zeros(2)])
+        self.body: Body = body or SimBody(
+            robot_id, start, self.grid, transport, self.settings.timeout, self.dynamics
+        )
         self.model: Model = policy.model(self.settings.gp)
         self.samples = SampleSet()
         self.budget = SampleBudget(sensor_range, transport.stats)
@@ -109,6 +114,11 @@ class Brain:
         policy.attach(self.view)
 
     @property
+    def state(self) -> np.ndarray:
+        """The body's ``(px, py, vx, vy)`` on the unit square."""
+        return self.body.state
+
+    @property
     def position(self) -> np.ndarray:
         """Current position in metres."""
         return self.grid.from_unit(self.state[:2])
@@ -130,7 +140,7 @@ class Brain:
     async def iterate(self, t: int) -> bool:
         """One iteration of Algorithm 1; True when the run is over."""
         self.clock = ComputeClock()
-        value = await self.take_sample(t)
+        value = await self.body.sense(t)
         with self.clock:
             if value is not None:
                 self.samples.add(self.position, value, own=True, key=(t, self.id, 0))
@@ -150,23 +160,6 @@ class Brain:
         return await self.finished(t)
 
     # -- the phases --------------------------------------------------------------
-    async def _ask_field(self, kind: str, t: int, body: dict) -> Mapping | None:
-        """The field's answer, or None if it gave none in time: a robot carries on without
-        it (counted by the transport as a timeout), as a real one would with a sensor
-        that did not answer."""
-        reply = await self.transport.request(
-            Message(kind, self.id, t, body=body), self.settings.timeout
-        )
-        return None if reply is None else reply.body
-
-    async def take_sample(self, t: int) -> float | None:
-        """The measurement here, or None: unanswered, or refused (a position or time the
-        field says this robot cannot be at, counted as ``refused``)."""
-        body = await self._ask_field(MEASURE, t, {"position": tuple(self.position)})
-        if body is not None and body["value"] is None:
-            self.transport.stats.refused += 1
-        return None if body is None else body["value"]
-
     async def update_voronoi(self, t: int) -> None:
         """Exchange positions with every live peer and recompute the cell."""
         await self.transport.publish(
@@ -316,19 +309,16 @@ class Brain:
             goal = self.position if decision.target is None else decision.target
             u = self.mpc(self.state, self.grid.to_unit(goal))
         self.mode = decision.mode
-        state = self.dynamics.confine(self.dynamics.step(self.state, u))
-        if np.all(np.isfinite(u)) and np.all(np.isfinite(state)):
-            self.state = state
-        else:
-            self.state = np.concatenate([self.state[:2], np.zeros(2)])
+        if not (np.all(np.isfinite(u)) and self.body.move(u, decision.target)):
+            self.body.hold()
             self.transport.stats.held += 1
 
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
         if self.settings.found_rule == "paper" or decision.mode == contract.DECLARING_MODE:
-            body = await self._ask_field(DETECT, t, {"position": tuple(self.position)})
-            if body is not None and body["id"] is not None:
-                self.known.setdefault(int(body["id"]), tuple(body["position"]))
+            found = await self.body.detect(t)
+            if found is not None:
+                self.known.setdefault(*found)
         ids = sorted(self.known)
         body: dict = {"ids": ids, "positions": [self.known[i] for i in ids]}
         if self.settings.stop == "self":
@@ -338,14 +328,17 @@ class Brain:
         peers = set(self.positions) - {self.id}
         got = await self.patience.collect(SOURCES, t, 0, peers, self.settings.timeout)
         claims = new_claims(got, self.known)
-        if claims:  # a peer's source counts once the field backs it
+        if claims:  # a peer's source counts once the body backs it
             ids, positions = zip(*claims, strict=True)
-            body = await self._ask_field(CONFIRM, t, {"ids": ids, "positions": positions})
-            if body is not None:  # else asked again next iteration
-                adopt_backed(claims, body, self.known, self.transport.stats)
-        # the swarm agrees it is done when every live robot said so for this iteration
-        self._all_done = body.get("done", False) and all(
-            got.get(j) is not None and got[j].body.get("done", False) for j in peers
+            backed = await self.body.confirm(t, ids, positions)
+            if backed is not None:  # else asked again next iteration
+                adopt_backed(claims, backed, self.known, self.transport.stats)
+        # the swarm agrees it is done when every live robot said so for this iteration,
+        # and no peer declared a source this robot did not know
+        self._all_done = (
+            not claims
+            and body.get("done", False)
+            and all(got.get(j) is not None and got[j].body.get("done", False) for j in peers)
         )
 
     def seen(self) -> np.ndarray:
@@ -389,11 +382,13 @@ class Brain:
         asked = (sorted(self.known), self.transport.members(t))
         if asked == self._asked_status:
             return False
-        body = await self._ask_field(STATUS, t, {"known": asked[0]})
-        if body is None:
-            return False  # asked again next iteration
+        reply = await self.transport.request(  # the supervisor's (the field answers for it)
+            Message(STATUS, self.id, t, body={"known": asked[0]}), self.settings.timeout
+        )
+        if reply is None:
+            return False  # asked again next iteration (counted as a timeout)
         self._asked_status = asked
-        return bool(body["all_found"])
+        return bool(reply.body["all_found"])
 
 
 __all__ = ["Brain"]

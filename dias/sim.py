@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable, Mapping
 
 from threadpoolctl import threadpool_limits
 
+from agent.body import Body
 from agent.brain import Brain
 from agent.estimate.grid import Grid
 from agent.params import tunables
@@ -37,6 +38,9 @@ from swarm.wire.codec import encode
 from swarm.wire.geometry import Point
 from swarm.wire.messages import ESTIMATE, STATE, Message
 
+BodyFactory = Callable[[int, Point, Grid, MemoryTransport, Settings], Body]
+"""Builds robot ``id``'s body at ``start`` for the in-process swarm (see :func:`run_swarm`)."""
+
 
 def effective_scenario(scenario: Scenario, settings: Settings) -> Scenario:
     """The scenario with the settings' found radius d, when one is set."""
@@ -57,6 +61,7 @@ async def run_swarm(
     params: Iterable[tuple[str, str]] = (),
     kills: Mapping[int, int] | None = None,
     restarts: Mapping[int, int] | None = None,
+    body: BodyFactory | None = None,
 ) -> tuple[dict, RunLog]:
     """Run one trial in process; return its scored result (see dias.metrics) and the log.
 
@@ -72,6 +77,9 @@ async def run_swarm(
     as a SIGKILLed process does, publishes no finish event, and the others search on.
     ``restarts`` maps a killed robot to the iteration at which it is started again; it
     rejoins the running swarm (agent.rejoin).
+
+    ``body`` builds each robot's body (agent.body) from its id, start, grid, endpoint and
+    settings; None: the paper's simulated robot (agent.bodies.sim).
     """
     settings = settings or Settings()
     scenario = effective_scenario(scenario, settings)
@@ -98,7 +106,10 @@ async def run_swarm(
     sensing = scenario.sensor_range()
 
     def brain(robot: int, position: Point, endpoint: MemoryTransport) -> Brain:
-        return Brain(robot, position, scenario.map, endpoint, factory(), settings, seed, sensing)
+        made = None if body is None else body(robot, position, grid, endpoint, settings)
+        return Brain(
+            robot, position, scenario.map, endpoint, factory(), settings, seed, sensing, made
+        )
 
     brains = [brain(i, scenario.robot_starts[i], bus.endpoint(i)) for i in range(n)]
     name = policy if isinstance(policy, str) else brains[0].policy.name

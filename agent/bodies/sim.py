@@ -1,0 +1,82 @@
+"""The simulated robot of the paper: the authors' double integrator, sensing through the
+field server (``measure``, ``detect`` and ``confirm`` requests over the transport).
+
+The in-process swarm and ``dias-agent`` both drive it, so a run is the same, bit for
+bit, in either.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from agent.control.dynamics import DoubleIntegrator
+from agent.estimate.grid import Grid
+from swarm.link.transport import Transport
+from swarm.wire.messages import CONFIRM, DETECT, MEASURE, Message
+
+
+class SimBody:
+    """A simulated robot: its state, stepped by ``dynamics``; its senses, the field's."""
+
+    def __init__(
+        self,
+        robot_id: int,
+        start: tuple[float, float],
+        grid: Grid,
+        transport: Transport,
+        timeout: float,
+        dynamics: DoubleIntegrator | None = None,
+    ) -> None:
+        """``start`` in metres; ``timeout``: how long a request to the field may take."""
+        self.id = robot_id
+        self.grid = grid
+        self.transport = transport
+        self.timeout = timeout
+        self.dynamics = dynamics or DoubleIntegrator()
+        self._state = np.concatenate([grid.to_unit(start), np.zeros(2)])
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._state
+
+    def _where(self) -> tuple[float, float]:
+        return tuple(self.grid.from_unit(self._state[:2]))
+
+    async def _ask(self, kind: str, t: int, body: dict) -> Mapping | None:
+        """The field's answer, or None if it gave none in time: the robot carries on
+        without it (counted by the transport as a timeout), as a real one would with a
+        sensor that did not answer."""
+        reply = await self.transport.request(Message(kind, self.id, t, body=body), self.timeout)
+        return None if reply is None else reply.body
+
+    async def sense(self, t: int) -> float | None:
+        """The field's value here, or None: unanswered, or refused (a position or time the
+        field says this robot cannot be at, counted as ``refused``)."""
+        body = await self._ask(MEASURE, t, {"position": self._where()})
+        if body is not None and body["value"] is None:
+            self.transport.stats.refused += 1
+        return None if body is None else body["value"]
+
+    def move(self, u: np.ndarray, target: np.ndarray | None) -> bool:
+        state = self.dynamics.confine(self.dynamics.step(self._state, u))
+        if not np.all(np.isfinite(state)):
+            return False
+        self._state = state
+        return True
+
+    def hold(self) -> None:
+        """Stop where it is (a control that was not finite)."""
+        self._state = np.concatenate([self._state[:2], np.zeros(2)])
+
+    async def detect(self, t: int) -> tuple[int, tuple[float, float]] | None:
+        body = await self._ask(DETECT, t, {"position": self._where()})
+        if body is None or body["id"] is None:
+            return None
+        return int(body["id"]), tuple(body["position"])
+
+    async def confirm(
+        self, t: int, ids: Sequence[int], positions: Sequence[tuple[float, float]]
+    ) -> Mapping | None:
+        return await self._ask(CONFIRM, t, {"ids": ids, "positions": positions})
