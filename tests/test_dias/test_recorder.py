@@ -165,15 +165,19 @@ def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path
     with _recorder(out, "--max-kind-mb", "2", "--max-mb", "3", "--quiet") as (proc, ep):
         with _session(ep) as session:
             pub = _publisher(session, f"dias/{RUN}/robot/1/estimate")
+
+            def put(key: str, payload: bytes) -> None:  # none lost on a busy machine
+                session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
             for _ in range(3):
                 pub.put(big)  # 2 written, then robot 1's share of estimates is spent
-            session.put(f"dias/{RUN}/robot/1/state", b"x")  # another kind: written
+            put(f"dias/{RUN}/robot/1/state", b"x")  # another kind: written
             for _ in range(2):
-                session.put(f"dias/{RUN}/robot/2/estimate", big)  # 1 written: 3 MB in all
+                put(f"dias/{RUN}/robot/2/estimate", big)  # 1 written: 3 MB in all
             for to in range(12_000):
-                session.put(f"dias/{RUN}/robot/1/samples/{to}", b"x")
+                put(f"dias/{RUN}/robot/1/samples/{to}", b"x")
             for k in range(500):
-                session.put(f"dias/{RUN}/robot/1/odd/{k}", b"x")
+                put(f"dias/{RUN}/robot/1/odd/{k}", b"x")
             time.sleep(2.0)
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=30)
