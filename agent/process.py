@@ -27,6 +27,7 @@ import time
 
 from threadpoolctl import threadpool_limits
 
+from agent import bodies
 from agent.brain import Brain
 from agent.cli_args import (
     add_loss_arguments,
@@ -35,6 +36,7 @@ from agent.cli_args import (
     make_settings,
     setting_names,
 )
+from agent.estimate.grid import Grid
 from agent.params import tunables
 from agent.policies import make_policy
 from agent.rejoin import rejoin
@@ -61,7 +63,15 @@ def transport_backend(name: str):
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
-def _add_transport_argument(p: argparse.ArgumentParser, **kwargs) -> None:
+def body_part(name: str):
+    """--body: the body module the name resolves to (agent.bodies.load)."""
+    try:
+        return bodies.load(name)
+    except bodies.BodyNotFound as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _add_part_arguments(p: argparse.ArgumentParser, typed: bool = False) -> None:
     p.add_argument(
         "--transport",
         default=transports.DEFAULT,
@@ -70,22 +80,34 @@ def _add_transport_argument(p: argparse.ArgumentParser, **kwargs) -> None:
         f"({', '.join(transports.builtin_names())}), an installed plug-in (entry-point group "
         f"{transports.ENTRY_POINT_GROUP}) or an importable module (e.g. a file on "
         f"PYTHONPATH); its options are listed below (default {transports.DEFAULT})",
-        **kwargs,
+        **({"type": transport_backend} if typed else {}),
+    )
+    p.add_argument(
+        "--body",
+        default=bodies.DEFAULT,
+        metavar="NAME",
+        help="the robot the brain drives: a built-in ({}), an installed plug-in "
+        "(entry-point group {}) or an importable module; its options are listed below "
+        "(default {}: the paper's simulated robot, sensing through dias-fieldsim)".format(
+            ", ".join(bodies.builtin_names()), bodies.ENTRY_POINT_GROUP, bodies.DEFAULT
+        ),
+        **({"type": body_part} if typed else {}),
     )
 
 
-def choose_transport(argv: list[str] | None):
-    """Phase one of parsing: only --transport, to know whose options to add."""
+def choose_parts(argv: list[str] | None):
+    """Phase one of parsing: only --transport and --body, to know whose options to add."""
     pre = OneLineParser(prog=PROG, add_help=False)
-    _add_transport_argument(pre, type=transport_backend)
+    _add_part_arguments(pre, typed=True)
     known, _ = pre.parse_known_args(argv)
-    return known.transport
+    return known.transport, known.body
 
 
-def build_parser(backend=None) -> argparse.ArgumentParser:
-    """The whole command line, with ``backend``'s options (default: the default transport)."""
-    if backend is None:
-        backend = transports.load(transports.DEFAULT)
+def build_parser(backend=None, body=None) -> argparse.ArgumentParser:
+    """The whole command line, with the options of the transport ``backend`` and of the
+    ``body`` module (default: the default ones)."""
+    backend = backend or transports.load(transports.DEFAULT)
+    body = body or bodies.load(bodies.DEFAULT)
     p = OneLineParser(
         prog=PROG,
         description=textwrap.fill(
@@ -102,10 +124,11 @@ def build_parser(backend=None) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="this robot's id, 0..N-1")
-    _add_transport_argument(p)
+    _add_part_arguments(p)
     add_scenario_arguments(p)
     add_run_arguments(p)
     backend.add_arguments(p)
+    body.add_arguments(p)
     g = add_loss_arguments(p)
     g.add_argument(
         "--start-timeout",
@@ -141,7 +164,7 @@ def build_parser(backend=None) -> argparse.ArgumentParser:
     return p
 
 
-async def run_robot(args: argparse.Namespace, backend) -> int:
+async def run_robot(args: argparse.Namespace, backend, body) -> int:
     scenario = load_scenario(args)
     n = scenario.n_robots
     if not 0 <= args.id < n:
@@ -176,6 +199,7 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
                     await transport.wait_for_swarm(left)
             except SwarmIncomplete as e:
                 raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
+            grid = Grid(scenario.map, settings.grid_size)
             brain = Brain(
                 args.id,
                 position,
@@ -185,6 +209,7 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
                 settings,
                 args.seed,
                 scenario.sensor_range(),
+                body.open_body(args, args.id, position, grid, transport, settings),
             )
             await transport.publish(
                 start_event(
@@ -223,8 +248,8 @@ async def run_robot(args: argparse.Namespace, backend) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        backend = choose_transport(argv)
-    except SystemExit as e:  # an unknown --transport (2)
+        backend, chassis = choose_parts(argv)
+    except SystemExit as e:  # an unknown --transport or --body (2)
         return e.code if isinstance(e.code, int) else 2
 
     def body(args: argparse.Namespace) -> int:
@@ -235,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
             for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
                 loop.add_signal_handler(sig, lambda c=code: (caught.append(c), task.cancel()))
             try:
-                return await run_robot(args, backend)
+                return await run_robot(args, backend, chassis)
             except asyncio.CancelledError:
                 print(f"{PROG} {args.id}: interrupted", file=sys.stderr)
                 return caught[0] if caught else 130
@@ -244,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
 
     return run_tool(
         PROG,
-        build_parser(backend),
+        build_parser(backend, chassis),
         argv,
         body,
         bad_input=(ScenarioError, TransportSetupError, ValueError),

@@ -7,12 +7,14 @@ bit, in either.
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from agent.control.dynamics import DoubleIntegrator
 from agent.estimate.grid import Grid
+from agent.settings import Settings
 from swarm.link.transport import Transport
 from swarm.wire.messages import CONFIRM, DETECT, MEASURE, Message
 
@@ -80,3 +82,18 @@ class SimBody:
         self, t: int, ids: Sequence[int], positions: Sequence[tuple[float, float]]
     ) -> Mapping | None:
         return await self._ask(CONFIRM, t, {"ids": ids, "positions": positions})
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The simulated robot has no options of its own (the scenario places it)."""
+
+
+def open_body(
+    args: argparse.Namespace,
+    robot_id: int,
+    start: tuple[float, float],
+    grid: Grid,
+    transport: Transport,
+    settings: Settings,
+) -> SimBody:
+    return SimBody(robot_id, start, grid, transport, settings.timeout)

@@ -3,8 +3,13 @@ same brain and policies; the paper's simulated body is what runs when none is gi
 
 from __future__ import annotations
 
-import numpy as np
+import subprocess
 
+import numpy as np
+import pytest
+from procs import BIN, ENV
+
+from agent import bodies
 from agent.bodies.sim import SimBody
 from dias.sim import simulate
 from fieldsim import paper_trial
@@ -78,3 +83,17 @@ def test_a_body_that_takes_goals_runs_the_same_brain_and_policy() -> None:
     for mine, theirs in zip(follower["trajectories"], default["trajectories"], strict=True):
         assert mine[: first + 1] == theirs[: first + 1]
     assert follower["all_found"], follower["sources"]
+
+
+@pytest.mark.processes
+def test_a_body_is_chosen_by_name_and_a_bad_one_is_a_line() -> None:
+    assert bodies.load("sim").__name__ == "agent.bodies.sim"
+    with pytest.raises(bodies.BodyNotFound, match="no body 'nope'"):
+        bodies.load("nope")
+    for name, says in (("json", "not a body backend"), ("nope", "no body 'nope'")):
+        proc = subprocess.run(
+            [str(BIN / "dias-agent"), "--body", name, "--id", "0"],
+            capture_output=True, text=True, timeout=120, env=ENV,
+        )  # fmt: skip
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+        assert says in proc.stderr

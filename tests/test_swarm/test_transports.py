@@ -19,6 +19,7 @@ from paths import EXAMPLES
 
 from dias.sim import simulate
 from fieldsim import paper_trial
+from swarm import plugins as plugins_module
 from swarm import transports
 
 pytestmark = [pytest.mark.processes]
@@ -72,7 +73,7 @@ def test_names_resolve_built_in_then_plug_in_then_module_path(monkeypatch) -> No
         EntryPoint("zenoh", "json", transports.ENTRY_POINT_GROUP),  # a built-in comes first
     ]
     monkeypatch.setattr(
-        transports, "entry_points", lambda group: [ep for ep in plugins if ep.group == group]
+        plugins_module, "entry_points", lambda group: [ep for ep in plugins if ep.group == group]
     )
     assert transports.load("solo").__name__ == "solo_transport"
     assert transports.load("zenoh").__name__ == "swarm.transports.zenoh"

@@ -131,12 +131,14 @@ def test_layers_only_import_downwards() -> None:
 SWARM_LAYERS = {
     "swarm.cliutil": 0,
     "swarm.ports": 0,
+    "swarm.plugins": 0,
     "swarm.wire": 1,
     "swarm.link": 2,
     "swarm.net": 3,
     "swarm.transports": 4,
 }
-"""swarm's rooms, lowest first: the helpers every command uses, the wire format, the
+"""swarm's rooms, lowest first: the helpers every command uses (and the finding of parts
+by name), the wire format, the
 receive path and Transport seam, Zenoh with its security, the transports by name."""
 
 
