@@ -133,12 +133,13 @@ SWARM_LAYERS = {
     "swarm.ports": 0,
     "swarm.plugins": 0,
     "swarm.wire": 1,
+    "swarm.ros2": 1,
     "swarm.link": 2,
     "swarm.net": 3,
     "swarm.transports": 4,
 }
 """swarm's rooms, lowest first: the helpers every command uses (and the finding of parts
-by name), the wire format, the
+by name), the wire formats (dias's, and ROS 2's over Zenoh), the
 receive path and Transport seam, Zenoh with its security, the transports by name."""
 
 
