@@ -28,6 +28,8 @@ scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sourc
 algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE  --preset NAME
 robustness:              --loss P  --loss-seed S  --loss-kinds K,K  --loss-burst ENTER,LEAVE
                          --loss-outage A,B,T0,T1   (seeded loss, as dias-sim)
+robots:                  --body NAME  the robot each agent drives (dias-agent --body: a built-in,
+                                        a plug-in or a module on PYTHONPATH; default sim)
 faults:                  --robot I "ARGS"  extra dias-agent arguments for robot I alone, e.g. a
                                         fault-injecting transport (tests/faulty_transport.py);
                                         repeatable
@@ -76,7 +78,7 @@ while [ $# -gt 0 ]; do
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2")
       case "$2" in found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;; esac
       shift 2 ;;
-    --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage)
+    --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage|--body)
       [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
     --robot)
       [ $# -ge 3 ] || die "--robot needs a robot id and its arguments"

@@ -3,11 +3,14 @@ same brain and policies; the paper's simulated body is what runs when none is gi
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
+import sys
 
-import numpy as np
 import pytest
-from procs import BIN, ENV
+from paths import EXAMPLES
+from procs import BIN, ENV, LOCAL_SH
 
 from agent import bodies
 from agent.bodies.sim import SimBody
@@ -28,21 +31,6 @@ class SlowToConfirm(SimBody):
         if type(self).calls % 2:
             return None
         return await super().confirm(t, ids, positions)
-
-
-class GoalFollower(SimBody):
-    """A robot that takes goals, not controls: each step it moves at most 0.02 of the map
-    straight to the brain's target, and where there is none it follows the control as the
-    simulated robot does."""
-
-    def move(self, u, target) -> bool:
-        if target is None:
-            return super().move(u, target)
-        here = self._state[:2]
-        step = self.grid.to_unit(target) - here
-        step *= min(1.0, 0.02 / max(float(np.hypot(*step)), 1e-12))
-        self._state = np.concatenate([here + step, step])
-        return True
 
 
 def test_no_body_given_is_the_simulated_robot_bit_for_bit() -> None:
@@ -67,13 +55,23 @@ def test_an_unanswered_confirmation_is_asked_again_and_the_run_goes_on() -> None
     assert result["all_found"], result["sources"]
 
 
-def test_a_body_that_takes_goals_runs_the_same_brain_and_policy() -> None:
+@pytest.fixture
+def goal_body(monkeypatch):
+    """tests/examples/goal_body.py's robot, importable as a plug-in would be."""
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    sys.modules.pop("goal_body", None)
+    from goal_body import GoalFollower
+
+    return GoalFollower
+
+
+def test_a_body_that_takes_goals_runs_the_same_brain_and_policy(goal_body) -> None:
     """The brain and DIAS are unchanged; only how a decision becomes motion differs, so
     the trajectories part from the simulated robot's once DIAS first seeks a target."""
     default = simulate(SCENE)
     follower = simulate(
         SCENE,
-        body=lambda i, start, grid, endpoint, settings: GoalFollower(
+        body=lambda i, start, grid, endpoint, settings: goal_body(
             i, start, grid, endpoint, settings.timeout
         ),
     )
@@ -97,3 +95,29 @@ def test_a_body_is_chosen_by_name_and_a_bad_one_is_a_line() -> None:
         )  # fmt: skip
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
         assert says in proc.stderr
+
+
+@pytest.mark.processes
+def test_local_sh_drives_a_body_from_a_file_as_the_in_process_swarm_does(
+    goal_body, tmp_path
+) -> None:
+    """deploy/local.sh --body goal_body: three dias-agent processes drive the goal-taking
+    body from tests/examples/, and the run is the in-process one, bit for bit."""
+    env = {**ENV, "PYTHONPATH": os.pathsep.join([str(EXAMPLES), ENV.get("PYTHONPATH", "")])}
+    out = tmp_path / "goal"
+    argv = ["--set", "paper3", "--trial", "0", "--body", "goal_body", "--out", str(out)]
+    proc = subprocess.run(
+        ["bash", str(LOCAL_SH), *argv, "--quiet", "--no-figure"],
+        capture_output=True, text=True, timeout=300, env=env,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    zenoh = json.loads((out / "result.json").read_text())
+    sim = simulate(
+        SCENE,
+        body=lambda i, start, grid, endpoint, settings: goal_body(
+            i, start, grid, endpoint, settings.timeout
+        ),
+    )
+    assert zenoh["trajectories"] != simulate(SCENE)["trajectories"]  # the premise: its body
+    for key in ("iterations", "trajectories", "modes", "targets", "sources", "wrmse"):
+        assert zenoh[key] == sim[key], key
