@@ -33,10 +33,12 @@ class Body(Protocol):
         none (the sensor did not answer, or the reading was refused)."""
         ...
 
-    def move(self, u: np.ndarray, target: np.ndarray | None) -> bool:
+    async def move(self, u: np.ndarray, target: np.ndarray | None) -> bool:
         """Apply the control ``u`` (unit square per step, finite) for one step; ``target``
-        is where it steers (metres; None: here), for a body that takes goals.  False if
-        it did not move (its next state would not be finite): the brain then holds it."""
+        is where it steers (metres; None: here), for a body that takes goals.  It returns
+        once the step is done (a real robot's: when it has reported where it got to).
+        False if it did not move (its next state would not be finite): the brain then
+        holds it."""
         ...
 
     def hold(self) -> None:

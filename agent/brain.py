@@ -152,7 +152,9 @@ class Brain:
         averaged = await self.neighbour_consensus(t, local)
         with self.clock:
             decision = contract.decide(self.policy, self.view, t, averaged)
-            self.move(decision)
+            u = self.control(decision)
+        await self.move(u, decision)
+        with self.clock:
             self.policy.after_move(self.view, t, decision)
         await self.identify_sources(t, decision)
         self.decision_ms.append(1e3 * self.clock.elapsed)
@@ -300,16 +302,19 @@ class Brain:
             self._bounds = contract.gossip_bounds(self.policy, self.view, size)
         return self._bounds
 
-    def move(self, decision: Decision) -> None:
-        """Apply the decision's control, or steer to its target (no target: hold here).  A
-        control or state that is not finite (a solver's failure) is not applied: the robot
-        stops where it is, and it is counted as ``held``."""
-        u = decision.u
-        if u is None:
-            goal = self.position if decision.target is None else decision.target
-            u = self.mpc(self.state, self.grid.to_unit(goal))
+    def control(self, decision: Decision) -> np.ndarray:
+        """The decision's control, or the MPC's towards its target (no target: hold here)."""
+        if decision.u is not None:
+            return decision.u
+        goal = self.position if decision.target is None else decision.target
+        return self.mpc(self.state, self.grid.to_unit(goal))
+
+    async def move(self, u: np.ndarray, decision: Decision) -> None:
+        """Have the body apply ``u`` (and steer to the decision's target).  A control or
+        state that is not finite (a solver's failure) is not applied: the robot stops
+        where it is, and it is counted as ``held``."""
         self.mode = decision.mode
-        if not (np.all(np.isfinite(u)) and self.body.move(u, decision.target)):
+        if not (np.all(np.isfinite(u)) and await self.body.move(u, decision.target)):
             self.body.hold()
             self.transport.stats.held += 1
 

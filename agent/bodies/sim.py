@@ -61,7 +61,7 @@ class SimBody:
             self.transport.stats.refused += 1
         return None if body is None else body["value"]
 
-    def move(self, u: np.ndarray, target: np.ndarray | None) -> bool:
+    async def move(self, u: np.ndarray, target: np.ndarray | None) -> bool:
         state = self.dynamics.confine(self.dynamics.step(self._state, u))
         if not np.all(np.isfinite(state)):
             return False

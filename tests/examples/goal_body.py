@@ -16,9 +16,9 @@ __all__ = ["GoalFollower", "add_arguments", "open_body"]
 
 
 class GoalFollower(SimBody):
-    def move(self, u, target) -> bool:
+    async def move(self, u, target) -> bool:
         if target is None:
-            return super().move(u, target)
+            return await super().move(u, target)
         here = self._state[:2]
         step = self.grid.to_unit(target) - here
         step *= min(1.0, 0.02 / max(float(np.hypot(*step)), 1e-12))

@@ -100,7 +100,8 @@ def test_a_control_that_is_not_finite_holds_the_robot_where_it_is() -> None:
     brain.state[2:] = (0.3, -0.2)  # moving
     before = brain.position.copy()
     brain.mpc = lambda state, goal: np.array([np.nan, 0.0])  # a solver's failure
-    brain.move(Decision("seeking", target=np.array([5.0, 5.0])))
+    decision = Decision("seeking", target=np.array([5.0, 5.0]))
+    asyncio.run(brain.move(brain.control(decision), decision))
     np.testing.assert_array_equal(brain.position, before)
     assert np.array_equal(brain.state[2:], [0.0, 0.0]) and brain.transport.stats.held == 1
 
