@@ -57,3 +57,7 @@ class Body(Protocol):
         ``{"ids": [...], "positions": [...]}`` of those, or None if it cannot tell now
         (asked again next iteration)."""
         ...
+
+    def close(self) -> None:
+        """Let go of what the body holds (a session, a driver), once, when the run ends."""
+        ...

@@ -200,36 +200,24 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
             except SwarmIncomplete as e:
                 raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
             grid = Grid(scenario.map, settings.grid_size)
+            robot = body.open_body(args, args.id, position, grid, transport, settings)
             brain = Brain(
-                args.id,
-                position,
-                scenario.map,
-                transport,
-                policy,
-                settings,
-                args.seed,
-                scenario.sensor_range(),
-                body.open_body(args, args.id, position, grid, transport, settings),
+                args.id, position, scenario.map, transport, policy, settings, args.seed,
+                scenario.sensor_range(), robot,
+            )  # fmt: skip
+            inputs = RunInputs(
+                policy=args.policy,
+                settings=settings,
+                max_iters=args.max_iters,
+                n_robots=n,
+                seed=args.seed,
+                loss=loss,
+                policy_params=tunables(policy),
             )
-            await transport.publish(
-                start_event(
-                    args.id,
-                    RunInputs(
-                        policy=args.policy,
-                        settings=settings,
-                        max_iters=args.max_iters,
-                        n_robots=n,
-                        seed=args.seed,
-                        loss=loss,
-                        policy_params=tunables(policy),
-                    ),
-                )
-            )
-            started = time.perf_counter()
-            with threadpool_limits(limits=1):
-                iterations = await brain.run(args.max_iters, first, args.period)
-            await transport.publish(finish_event(args.id, iterations, transport.stats))
-            wall = time.perf_counter() - started
+            try:
+                iterations, wall = await _drive(brain, inputs, first, args.period)
+            finally:
+                await asyncio.to_thread(robot.close)
             st = transport.stats
             log(
                 f"finished after {iterations} iterations in {wall:.1f} s "
@@ -241,9 +229,23 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
                 + f"; {st.refused} measurements refused, {st.held} moves held; "
                 f"sources known: {sorted(brain.known)}"
             )
+            if hasattr(robot, "summary"):
+                log(robot.summary())
         return 0
     except FieldUnavailable as e:
         raise RunFailed(str(e)) from None
+
+
+async def _drive(brain: Brain, inputs: RunInputs, first: int, period: float):
+    """Run ``brain`` to the end between its start and finish events; (iterations run to,
+    wall seconds)."""
+    transport = brain.transport
+    await transport.publish(start_event(brain.id, inputs))
+    started = time.perf_counter()
+    with threadpool_limits(limits=1):
+        iterations = await brain.run(inputs.max_iters, first, period)
+    await transport.publish(finish_event(brain.id, iterations, transport.stats))
+    return iterations, time.perf_counter() - started
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,6 +30,13 @@ robustness:              --loss P  --loss-seed S  --loss-kinds K,K  --loss-burst
                          --loss-outage A,B,T0,T1   (seeded loss, as dias-sim)
 robots:                  --body NAME  the robot each agent drives (dias-agent --body: a built-in,
                                         a plug-in or a module on PYTHONPATH; default sim)
+                         --body ros2  also starts one simulated ROS 2 robot per agent
+                                        (dias-ros2-robot), which its agent drives over
+                                        rmw_zenoh's wire format (docs/ros2.md)
+                         --ros-drive unicycle  differential-drive robots: the robots get
+                                        --kinematics unicycle, the agents --ros-drive unicycle
+                         --ros-robot "ARGS"  extra dias-ros2-robot arguments for every robot,
+                                        e.g. "--max-speed 0.2 --max-accel 0.5 --sensor-lag 2"
 faults:                  --robot I "ARGS"  extra dias-agent arguments for robot I alone, e.g. a
                                         fault-injecting transport (tests/faulty_transport.py);
                                         repeatable
@@ -66,6 +73,7 @@ die() { echo "local.sh: error: $*" >&2; exit 2; }
 
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
 declare -A ROBOT_EXTRA=()
+BODY=sim ROS_ROBOT=() ROS_DRIVE=holonomic
 OUT="" RUN="local-$$" QUIET=0 NO_FIGURE=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -79,7 +87,14 @@ while [ $# -gt 0 ]; do
       case "$2" in found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;; esac
       shift 2 ;;
     --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage|--body)
-      [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
+      [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2")
+      [ "$1" = --body ] && BODY="$2"
+      shift 2 ;;
+    --ros-drive)
+      [ $# -ge 2 ] || die "$1 needs a value"
+      case "$2" in holonomic|unicycle) ROS_DRIVE="$2" ;; *) die "--ros-drive must be holonomic or unicycle, got '$2'" ;; esac
+      shift 2 ;;
+    --ros-robot) [ $# -ge 2 ] || die "$1 needs a value"; read -ra MORE <<< "$2"; ROS_ROBOT+=("${MORE[@]}"); shift 2 ;;
     --robot)
       [ $# -ge 3 ] || die "--robot needs a robot id and its arguments"
       case "$2" in *[!0-9]*|"") die "--robot: robot id must be a number, got '$2'" ;; esac
@@ -111,6 +126,13 @@ ME=local.sh
 # shellcheck source=deploy/swarm-lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/swarm-lib.sh"
 find_bin dias-fieldsim dias-recorder dias-agent dias-report dias-certs
+if [ "$BODY" = ros2 ]; then
+  find_bin dias-fieldsim dias-recorder dias-agent dias-report dias-certs dias-ros2-robot
+  AGENT_EXTRA+=(--ros-drive "$ROS_DRIVE")
+  ROS_ROBOT+=(--kinematics "$ROS_DRIVE")
+else
+  [ ${#ROS_ROBOT[@]} = 0 ] && [ "$ROS_DRIVE" = holonomic ] || die "--ros-drive and --ros-robot need --body ros2"
+fi
 
 N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 for i in "${!ROBOT_EXTRA[@]}"; do [ "$i" -lt "$N" ] || die "--robot $i: the run has $N robots"; done
@@ -122,6 +144,9 @@ for i in "${!ROBOT_EXTRA[@]}"; do
   "$BIN/dias-agent" --id "$i" --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
     "${ONLY[@]}" --start-timeout "$TIMEOUT" --check --quiet || exit 2
 done
+if [ "$BODY" = ros2 ]; then  # the simulated robots' options too
+  "$BIN/dias-ros2-robot" --id 0 --run "$RUN" "${SCEN[@]}" "${ROS_ROBOT[@]}" --check --quiet || exit 2
+fi
 [ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
 [ -L "$OUT/logs" ] && die "$OUT/logs is a symbolic link: refusing to write the logs through it"
 mkdir -p "$OUT/logs" || die "cannot create $OUT"
@@ -151,8 +176,8 @@ else
     "that robot refuses to start), ask the field anything and learn the scenario" >&2
 fi
 
-# N+1 free loopback ports: the field's, then one per robot.
-read -r -a PORTS <<<"$("$PY" -m swarm.ports "$((N + 1))")"
+# 2N+1 free loopback ports: the field's, one per robot, then one per ROS 2 robot.
+read -r -a PORTS <<<"$("$PY" -m swarm.ports "$((2 * N + 1))")"
 [ -n "$PORT" ] && PORTS[0]=$PORT
 SEED_EP="$SCHEME/127.0.0.1:${PORTS[0]}"
 
@@ -190,9 +215,18 @@ await_recorder $VIEW
 AGENTS=()
 for ((i = 0; i < N; i++)); do
   read -ra ONLY <<< "${ROBOT_EXTRA[$i]:-}"
+  ROS=()
+  if [ "$BODY" = ros2 ]; then  # robot i's ROS 2 side, on a network of its own
+    ROS_EP="$SCHEME/127.0.0.1:${PORTS[$((N + i + 1))]}"
+    "$BIN/dias-ros2-robot" --id "$i" --run "$RUN" --connect "$SEED_EP" --listen "$ROS_EP" \
+      "${CERTS[@]}" "${SCEN[@]}" \
+      "${ROS_ROBOT[@]}" 2>"$OUT/logs/ros2-robot-$i.log" &
+    PIDS+=($!)
+    ROS=(--ros-connect "$ROS_EP")
+  fi
   "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "$SCHEME/127.0.0.1:${PORTS[$((i + 1))]}" \
     --connect "$SEED_EP" "${CERTS[@]}" --start-timeout "$TIMEOUT" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
-    "${ONLY[@]}" 2>"$OUT/logs/agent-$i.log" &
+    "${ROS[@]}" "${ONLY[@]}" 2>"$OUT/logs/agent-$i.log" &
   AGENTS+=($!)
   PIDS+=($!)
 done

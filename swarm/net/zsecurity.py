@@ -150,9 +150,45 @@ def check_tls_endpoints(endpoints: Sequence[str]) -> None:
         )
 
 
-def secure_sections(certs: Path, identity: str, run: str) -> dict[str, str]:
-    """Config path -> JSON value, to insert into a Zenoh config."""
+def ros_rules(identity: str, domain: int, namespace: str) -> list[dict[str, Any]]:
+    """What a robot's ROS 2 sessions (its body's and its ROS robot's, both holding
+    ``identity``) may exchange: only that robot's topics in ROS domain ``domain``, under
+    ``namespace`` and ``/dias<namespace>`` (its pictures), and the graph tokens of nodes
+    in that namespace.  The names are ROS's own: ROS nodes know nothing of runs."""
+    pki.check_identity(identity)
+    ns = namespace.strip("/")
+    mangled = "%" + ns.replace("/", "%")
+    grants = [
+        (["put", "declare_subscriber"], [f"{domain}/{ns}/**", f"{domain}/dias/{ns}/**"]),
+        (["liveliness_token"], [f"@ros2_lv/{domain}/*/*/*/*/*/{mangled}/**"]),
+        (list(LIVELINESS_WATCH), [f"@ros2_lv/{domain}/**"]),
+    ]
+    return [
+        {
+            "id": f"{identity}-ros-{flow}-{n}",
+            "messages": messages,
+            "flows": [flow],
+            "permission": "allow",
+            "key_exprs": key_exprs,
+        }
+        for flow in ("ingress", "egress")
+        for n, (messages, key_exprs) in enumerate(grants)
+    ]
+
+
+def secure_sections(
+    certs: Path, identity: str, run: str, ros: tuple[int, str] | None = None
+) -> dict[str, str]:
+    """Config path -> JSON value, to insert into a Zenoh config: the run's rules, and with
+    ``ros`` (domain, namespace) those of ``identity``'s ROS 2 topics too."""
+    link = tls_link(certs, identity)  # first: it names a missing certificate or key
+    rules = access_control(run, pki.roster(certs))
+    if ros is not None:
+        extra = ros_rules(identity, *ros)
+        rules["rules"] += extra
+        policy = next(p for p in rules["policies"] if p["id"] == identity)
+        policy["rules"] += [r["id"] for r in extra]
     return {
-        "transport/link/tls": json.dumps(tls_link(certs, identity)),
-        "access_control": json.dumps(access_control(run, pki.roster(certs))),
+        "transport/link/tls": json.dumps(link),
+        "access_control": json.dumps(rules),
     }

@@ -46,6 +46,7 @@ def make_config(
     certs: Path | None = None,
     identity: str | None = None,
     run: str | None = None,
+    ros: tuple[int, str] | None = None,
 ) -> zenoh.Config:
     """Peer-mode config: multicast scouting off, explicit endpoints, bounded messages.
 
@@ -54,7 +55,8 @@ def make_config(
     instead (gossip scouting, on by default, then forms a full mesh from one
     seed).  With ``certs`` (a folder made by dias-certs), the session uses
     mutual TLS as ``identity`` and the access rules of ``run``
-    (swarm.net.zsecurity).  A ``config_file`` (JSON5, Zenoh's own format) is the
+    (swarm.net.zsecurity); with ``ros`` (domain, namespace), the robot's ROS 2 topics
+    too.  A ``config_file`` (JSON5, Zenoh's own format) is the
     base for anything else, for example a router; the rest is applied on top.
     """
     try:
@@ -80,7 +82,7 @@ def make_config(
             raise ValueError("a secure config needs the identity and the run")
         try:
             zsecurity.check_tls_endpoints([*listen, *connect])
-            for path, value in zsecurity.secure_sections(certs, identity, run).items():
+            for path, value in zsecurity.secure_sections(certs, identity, run, ros).items():
                 cfg.insert_json5(path, value)
         except pki.CertificateError as e:
             raise ZenohSetupError(f"--certs {certs}: {e}") from None

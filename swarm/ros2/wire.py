@@ -86,6 +86,8 @@ class QoS:
         return f"{r}:{d}:,{depth}:,:,:,,"
 
 
+DEFAULT_QOS = QoS()
+"""rclcpp's default profile (reliable, volatile, keep last 10)."""
 SENSOR_QOS = QoS(reliability=BEST_EFFORT, depth=5)
 """rclcpp's sensor-data profile (best effort, keep last 5)."""
 
