@@ -216,6 +216,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="a ROS 2 Zenoh network to join (an rmw_zenohd router)",
     )
     net.add_argument(
+        "--mode",
+        choices=("router", "peer"),
+        default="router",
+        help="router: like rmw_zenohd on a robot, it routes for the ROS 2 nodes that connect "
+        "to it (the body, ros2 CLI, rviz2) (default router)",
+    )
+    net.add_argument(
         "--certs",
         type=_folder,
         metavar="DIR",
@@ -322,6 +329,8 @@ def serve(args: argparse.Namespace) -> int:
         args.listen, args.connect, None, certs=args.certs, identity=robot_identity(args.id),
         run=args.run, ros=(args.ros_domain, namespace),
     )  # fmt: skip
+    if args.mode == "router":
+        cfg.insert_json5("mode", '"router"')
     if args.check:
         return 0
     session = open_session(cfg)
@@ -333,7 +342,11 @@ def serve(args: argparse.Namespace) -> int:
     try:
         robot = SimulatedRobot(args, scenario, node)
         if not args.quiet:
-            print(f"{PROG} {args.id}: {args.kinematics} robot in {namespace}", file=sys.stderr)
+            print(
+                f"{PROG} {args.id}: {args.kinematics} robot in {namespace}, listening on "
+                f"{' '.join(args.listen) or 'nothing'}",
+                file=sys.stderr,
+            )
         robot.run(stop)
         if not args.quiet:
             print(

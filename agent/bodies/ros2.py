@@ -33,7 +33,7 @@ import math
 import os
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -72,7 +72,7 @@ class Options:
     command: str = "both"  # velocity, goal or both
     drive: str = "holonomic"  # or unicycle
     sync: str = "step"  # or latest
-    step_s: float = 1.0
+    step: float = 1.0
     frame: str = "map"
 
 
@@ -97,8 +97,8 @@ class Ros2Body:
         self.options = options
         self.timeout = timeout
         self.dynamics = dynamics or DoubleIntegrator()
-        # m/s of the robot per unit-square velocity of the model (one step is step_s seconds)
-        self._speed = self.dynamics.dt * self.dynamics.velocity_gain * grid.extent / options.step_s
+        # m/s of the robot per unit-square velocity of the model (a step is --ros-step seconds)
+        self._speed = self.dynamics.dt * self.dynamics.velocity_gain * grid.extent / options.step
         self._state = np.concatenate([grid.to_unit(start), np.zeros(2)])
         self._loop = asyncio.get_running_loop()
         self._news = asyncio.Event()
@@ -185,7 +185,7 @@ class Ros2Body:
         self._state = np.concatenate([here, moving])
 
     def _step_of(self, pose: rm.Pose) -> int:
-        return round(pose.stamp_ns / (self.options.step_s * 1e9))
+        return round(pose.stamp_ns / (self.options.step * 1e9))
 
     async def sense(self, t: int) -> float | None:
         if self._pose is None:  # the robot's first report (it may still be starting)
@@ -249,7 +249,7 @@ class Ros2Body:
                 err = math.atan2(world[1], world[0]) - yaw
                 err = math.atan2(math.sin(err), math.cos(err))
                 fwd = max(0.0, math.hypot(*world) * math.cos(err))
-                left, turn = 0.0, err / o.step_s
+                left, turn = 0.0, err / o.step
             command = rm.velocity(o.cmd_vel_type, fwd, left, turn, ns, o.frame)
             self._cmd_vel.put(o.cmd_vel_type, command)
         if self._goal is not None:
@@ -259,7 +259,7 @@ class Ros2Body:
     def _stamp(self) -> int:
         """The commands' time: the robot's step in step mode, else the wall clock."""
         if self.options.sync == "step" and self._steps is not None:
-            return round((self._steps + 1) * self.options.step_s * 1e9)
+            return round((self._steps + 1) * self.options.step * 1e9)
         return time.time_ns()
 
     def hold(self) -> None:
@@ -313,134 +313,54 @@ def _domain() -> int:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("ros2 body (a ROS 2 robot over rmw_zenoh's wire format)")
-    a = g.add_argument
-    a(
-        "--ros-connect",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help=f"where the robot's ROS 2 Zenoh network is: its rmw_zenohd router, or a "
-        f"dias-ros2-robot (repeatable; default {DEFAULT_ROUTER})",
-    )
-    a(
-        "--ros-domain",
-        type=int,
-        choices=range(233),
-        default=_domain(),
-        metavar="ID",
-        help="the ROS domain id (default $ROS_DOMAIN_ID, else 0)",
-    )
-    a(
-        "--ros-namespace",
-        type=_namespace,
-        default="/robot_{id}",
-        metavar="NS",
-        help="the robot's namespace; {id} is the robot's id (default /robot_{id})",
-    )
-    a(
-        "--ros-pose",
-        type=_topic,
-        default="odom",
-        metavar="TOPIC",
-        help="the robot's pose topic, relative to the namespace (default odom)",
-    )
-    a(
-        "--ros-pose-type",
-        choices=rm.POSE_TYPES,
-        default=rm.ODOMETRY,
-        metavar="TYPE",
-        help=f"its type: {', '.join(rm.POSE_TYPES)} (default {rm.ODOMETRY})",
-    )
-    a(
-        "--ros-reading",
-        type=_topic,
-        default="gas",
-        metavar="TOPIC",
-        help="the concentration reading's topic (default gas)",
-    )
-    a(
-        "--ros-reading-type",
-        choices=rm.READING_TYPES,
-        default=rm.FLOAT64,
-        metavar="TYPE",
-        help=f"its type: {', '.join(rm.READING_TYPES)} (default {rm.FLOAT64})",
-    )
-    a(
-        "--ros-cmd-vel",
-        type=_topic,
-        default="cmd_vel",
-        metavar="TOPIC",
-        help="the velocity command's topic (default cmd_vel)",
-    )
-    a(
-        "--ros-cmd-vel-type",
-        choices=rm.VELOCITY_TYPES,
-        default=rm.TWIST,
-        metavar="TYPE",
-        help=f"its type: {', '.join(rm.VELOCITY_TYPES)} (default {rm.TWIST})",
-    )
-    a(
-        "--ros-goal",
-        type=_topic,
-        default="goal_pose",
-        metavar="TOPIC",
-        help="the goal's topic, a geometry_msgs/msg/PoseStamped (default goal_pose)",
-    )
-    a(
-        "--ros-command",
-        choices=("velocity", "goal", "both"),
-        default="both",
-        help="what the robot is sent each iteration (default both)",
-    )
-    a(
-        "--ros-drive",
-        choices=("holonomic", "unicycle"),
-        default="holonomic",
-        help="how a velocity is expressed: holonomic (x and y in the robot's frame) or "
-        "unicycle (forward speed and turn rate, a differential drive) (default holonomic)",
-    )
-    a(
-        "--ros-sync",
-        choices=("step", "latest"),
-        default="step",
-        help="step: each command is one step of the robot, and the body waits for the pose "
-        "it leads to (dias-ros2-robot --clock step); latest: the robot runs on its own clock "
-        "and the body takes its latest pose and a fresh reading (a real robot; set --period) "
-        "(default step)",
-    )
-    a(
-        "--ros-step",
-        type=number(1e-3, 3600),
-        default=1.0,
-        metavar="SECONDS",
-        help="the robot's time per iteration, which turns the model's step into m/s (default 1)",
-    )
-    a("--ros-frame", default="map", metavar="FRAME",
-      help="the frame of poses and goals: the scenario's map, in metres (default map)")  # fmt: skip
+    # fmt: off
+    for name, kind, default, metavar, what in (
+        ("pose", rm.POSE_TYPES, "odom", "TOPIC", "the robot's pose"),
+        ("reading", rm.READING_TYPES, "gas", "TOPIC", "its concentration reading"),
+        ("cmd-vel", rm.VELOCITY_TYPES, "cmd_vel", "TOPIC", "the velocity it is sent"),
+        ("goal", None, "goal_pose", "TOPIC", "the goal it is sent (a PoseStamped)"),
+    ):
+        g.add_argument(f"--ros-{name}", type=_topic, default=default, metavar=metavar,
+                       help=f"{what}: a topic in the namespace (default {default})")
+        if kind:
+            g.add_argument(f"--ros-{name}-type", choices=kind, default=kind[0], metavar="TYPE",
+                           help=f"its type: {', '.join(kind)} (default {kind[0]})")
+    g.add_argument("--ros-connect", action="append", default=[], metavar="ENDPOINT",
+                   help="the robot's ROS 2 router: its rmw_zenohd, or a dias-ros2-robot "
+                   f"(repeatable; default {DEFAULT_ROUTER})")
+    g.add_argument("--ros-domain", type=int, choices=range(233), default=_domain(),
+                   metavar="ID", help="the ROS domain id (default $ROS_DOMAIN_ID, else 0)")
+    g.add_argument("--ros-namespace", type=_namespace, default="/robot_{id}", metavar="NS",
+                   help="the robot's namespace; {id} is the robot's id (default /robot_{id})")
+    g.add_argument("--ros-command", choices=("velocity", "goal", "both"), default="both",
+                   help="what the robot is sent each iteration (default both)")
+    g.add_argument("--ros-drive", choices=("holonomic", "unicycle"), default="holonomic",
+                   help="how a velocity is sent: holonomic (x and y in the robot's frame) or "
+                   "unicycle (forward speed and turn rate: a differential drive)")
+    g.add_argument("--ros-sync", choices=("step", "latest"), default="step",
+                   help="step: each command is one step of the robot, and the body waits for "
+                   "the pose it leads to (dias-ros2-robot --clock step); latest: the robot runs "
+                   "on its own clock, and the body takes its latest pose and a fresh reading "
+                   "(a real robot; set --period) (default step)")
+    g.add_argument("--ros-step", type=number(1e-3, 3600), default=1.0, metavar="SECONDS",
+                   help="the robot's time per iteration, which turns the model's step into m/s "
+                   "(default 1)")
+    g.add_argument("--ros-frame", default="map", metavar="FRAME",
+                   help="the frame of poses and goals: the scenario's map, in metres")
+    # fmt: on
 
 
 def options_of(args: argparse.Namespace, robot_id: int) -> Options:
-    return Options(
-        domain=args.ros_domain,
-        namespace=args.ros_namespace.format(id=robot_id),
-        pose=args.ros_pose,
-        pose_type=args.ros_pose_type,
-        reading=args.ros_reading,
-        reading_type=args.ros_reading_type,
-        cmd_vel=args.ros_cmd_vel,
-        cmd_vel_type=args.ros_cmd_vel_type,
-        goal=args.ros_goal,
-        command=args.ros_command,
-        drive=args.ros_drive,
-        sync=args.ros_sync,
-        step_s=args.ros_step,
-        frame=args.ros_frame,
-    )
+    """The parsed --ros-* options (the namespace with the robot's id in it)."""
+    given = {f.name: getattr(args, f"ros_{f.name}") for f in fields(Options)}
+    return Options(**{**given, "namespace": given["namespace"].format(id=robot_id)})
 
 
 def ros_session(args: argparse.Namespace, robot_id: int, options: Options):
-    """The robot's ROS 2 session: a peer of the robot's ROS network, with the robot's
-    certificate and only its own topics allowed when the run is secure."""
+    """The robot's ROS 2 session: a client of the robot's router (rmw_zenohd, or a
+    dias-ros2-robot), which routes its topics to every ROS 2 node there (a peer that
+    listens nowhere would reach only those it connects to); with the robot's certificate,
+    and only its own topics allowed, when the run is secure."""
     from swarm.net.pki import robot_identity
 
     connect = args.ros_connect or [DEFAULT_ROUTER]
@@ -448,6 +368,7 @@ def ros_session(args: argparse.Namespace, robot_id: int, options: Options):
         (), connect, None, certs=args.certs, identity=robot_identity(robot_id), run=args.run,
         ros=(options.domain, options.namespace),
     )  # fmt: skip
+    cfg.insert_json5("mode", '"client"')
     return open_session(cfg)
 
 
@@ -460,6 +381,11 @@ def open_body(
     settings: Settings,
 ) -> Ros2Body:
     options = options_of(args, robot_id)
+    if options.command == "goal" and options.sync == "step":
+        raise ValueError(
+            "--ros-command goal needs --ros-sync latest (a step-clocked robot steps on each "
+            "velocity command)"
+        )
     session = ros_session(args, robot_id, options)
     node = RosNode(session, options.domain, "dias_agent", options.namespace)
     return Ros2Body(
