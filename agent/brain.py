@@ -40,6 +40,7 @@ from agent.estimate.acquisition import nothing_left
 from agent.estimate.grid import Grid
 from agent.estimate.known_sources import known_positions, residual
 from agent.estimate.voronoi import cell_labels, delaunay_neighbours, neighbours
+from agent.measured_sources import MeasuredSources
 from agent.patience import Patience
 from agent.peer_checks import SampleBudget, adopt_backed, new_claims
 from agent.policy import Decision, Model, Policy
@@ -111,6 +112,8 @@ class Brain:
         self._all_done = False
         self.over = False  # the run ended: every source found, or the swarm agreed to stop
         self.view = BrainView(self)
+        measured = self.settings.confirm == "measured"  # who says where a source is
+        self.sources: Body | MeasuredSources = MeasuredSources(self.view) if measured else self.body
         policy.attach(self.view)
 
     @property
@@ -310,9 +313,8 @@ class Brain:
         return self.mpc(self.state, self.grid.to_unit(goal))
 
     async def move(self, u: np.ndarray, decision: Decision) -> None:
-        """Have the body apply ``u`` (and steer to the decision's target).  A control or
-        state that is not finite (a solver's failure) is not applied: the robot stops
-        where it is, and it is counted as ``held``."""
+        """Have the body apply ``u`` (and steer to the target).  A control or state that is
+        not finite (a solver's failure) is not applied: the robot holds (counted, ``held``)."""
         self.mode = decision.mode
         if not (np.all(np.isfinite(u)) and await self.body.move(u, decision.target)):
             self.body.hold()
@@ -321,7 +323,7 @@ class Brain:
     async def identify_sources(self, t: int, decision: Decision) -> None:
         """Source identification at the new position, then merge every peer's declarations."""
         if self.settings.found_rule == "paper" or decision.mode == contract.DECLARING_MODE:
-            found = await self.body.detect(t)
+            found = await self.sources.detect(t)
             if found is not None:
                 self.known.setdefault(*found)
         ids = sorted(self.known)
@@ -333,9 +335,8 @@ class Brain:
         peers = set(self.positions) - {self.id}
         got = await self.patience.collect(SOURCES, t, 0, peers, self.settings.timeout)
         claims = new_claims(got, self.known)
-        if claims:  # a peer's source counts once the body backs it
-            ids, positions = zip(*claims, strict=True)
-            backed = await self.body.confirm(t, ids, positions)
+        if claims:  # a peer's source counts once the body (or own data) backs it
+            backed = await self.sources.confirm(t, *zip(*claims, strict=True))
             if backed is not None:  # else asked again next iteration
                 adopt_backed(claims, backed, self.known, self.transport.stats)
         # the swarm agrees it is done when every live robot said so for this iteration,
@@ -387,9 +388,9 @@ class Brain:
         asked = (sorted(self.known), self.transport.members(t))
         if asked == self._asked_status:
             return False
-        reply = await self.transport.request(  # the supervisor's (the field answers for it)
-            Message(STATUS, self.id, t, body={"known": asked[0]}), self.settings.timeout
-        )
+        body = {"known": asked[0], "positions": [self.known[i] for i in asked[0]]}
+        status = Message(STATUS, self.id, t, body=body)  # the field answers for the supervisor
+        reply = await self.transport.request(status, self.settings.timeout)
         if reply is None:
             return False  # asked again next iteration (counted as a timeout)
         self._asked_status = asked

@@ -114,6 +114,10 @@ class RobotView(Protocol):
         """The measured values at ``X``."""
 
     @property
+    def own(self) -> np.ndarray:
+        """Where this robot measured itself (rows of ``X``), n x 2."""
+
+    @property
     def seen(self) -> np.ndarray:
         """Every position any robot reported being at (where the swarm sampled), n x 2."""
 

@@ -31,4 +31,5 @@ class BrainView:
     X = property(lambda self: self._b.samples.X)
     seen = property(lambda self: self._b.seen())
     y = property(lambda self: self._b.samples.y)
+    own = property(lambda self: self._b.samples.X[self._b.samples.own])
     known = property(lambda self: MappingProxyType(self._b.known))

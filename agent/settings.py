@@ -31,6 +31,8 @@ MAX_CONSENSUS_ROUNDS = 256
 FoundRule = Literal["authors", "paper"]
 Stop = Literal["supervisor", "self"]
 Neighbours = Literal["cells", "delaunay"]
+Confirm = Literal["field", "measured"]
+CONFIRMS = get_args(Confirm)
 FOUND_RULES = get_args(FoundRule)
 STOPS = get_args(Stop)
 NEIGHBOURS = get_args(Neighbours)
@@ -47,6 +49,10 @@ class Settings:
         "grid_size": "grid points per axis for the estimate and the decisions",
         "found_rule": "who may declare: authors (a seeking robot) or paper (any sample)",
         "found_radius": "d, a source is found within this of it (m; default: the scenario's)",
+        "confirm": "who confirms a source: the field (simulation), or measured (own data only)",
+        "confirm_radius": "measured: a peak is declared within this of the robot (m)",
+        "confirm_level": "measured: the estimate's peak must reach this",
+        "confirm_samples": "measured: own samples needed within confirm_radius of the peak",
         "timeout": "how long a robot waits for a peer in one phase (s)",
         "gossip_timeout": "how long it waits for a neighbour's gossip in one round (s)",
         "peer_budget": "how long a robot waits for one peer in all of one iteration (s)",
@@ -66,6 +72,13 @@ class Settings:
     gp: GPSettings = field(default_factory=GPSettings)
     found_rule: FoundRule = "authors"
     found_radius: float | None = None  # d; None: the scenario's
+    # who says a source is there: the field server (the simulation's truth, the paper's
+    # experiments), or the robot's own measurements (agent.measured_sources): a real swarm
+    # has no field to ask
+    confirm: Confirm = "field"
+    confirm_radius: float = 0.4  # the paper's d
+    confirm_level: float = 0.02
+    confirm_samples: int = 3
     timeout: float = 5.0  # how long a robot waits for a peer in one phase, seconds
     # how long it waits for a neighbour's gossip in one round (None: ``timeout``); over
     # a lossy link a lost gossip message is never resent, so this bounds what each costs
@@ -90,6 +103,9 @@ class Settings:
 
     def __post_init__(self) -> None:
         one_of("settings", "found_rule", self.found_rule, FOUND_RULES)
+        one_of("settings", "confirm", self.confirm, CONFIRMS)
+        positive("settings", confirm_radius=self.confirm_radius, confirm_level=self.confirm_level)
+        whole("settings", 1, 10_000, confirm_samples=self.confirm_samples)
         one_of("settings", "consensus_weights", self.consensus_weights, WEIGHTINGS)
         one_of("settings", "neighbours", self.neighbours, NEIGHBOURS)
         whole("settings", 0, MAX_CONSENSUS_ROUNDS, consensus_rounds=self.consensus_rounds)

@@ -76,11 +76,20 @@ def stitch(estimates: Mapping[int, Estimate], n: int) -> np.ndarray:
     return mean
 
 
+MAX_DECLARATIONS = 100_000
+"""Distinct declared ids a run's scoring tracks (a hostile robot's flood stops counting)."""
+
+
 class RunLog:
     """Collects the per-iteration estimates and declarations of a swarm."""
 
-    def __init__(self, n_robots: int, grid: Grid, truth: Scenario) -> None:
-        """``truth``: the run's scenario; a declaration counts only where its source is."""
+    def __init__(
+        self, n_robots: int, grid: Grid, truth: Scenario, by_position: bool = False
+    ) -> None:
+        """``truth``: the run's scenario; a declaration counts only where its source is.
+        With ``by_position`` (robots that confirm sources from their measurements, and
+        number them themselves) it counts for the source within the found radius of it,
+        and one near none is a false declaration."""
         self.n_robots = n_robots
         self.grid = grid
         self.truth = truth
@@ -89,6 +98,8 @@ class RunLog:
         self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
         self.consensus = ConsensusLog()
         self.joins: set[tuple[int, int]] = set()  # (robot, iteration it rejoined at)
+        self.by_position = by_position
+        self.declarations: dict[int, bool] = {}  # declared id -> whether it is near a source
 
     def __call__(self, msg: Message) -> None:
         self.consensus(msg)
@@ -96,11 +107,12 @@ class RunLog:
             self.estimates[msg.t][msg.sender] = Estimate.of(msg, self.grid)
         elif msg.kind == SOURCES:
             for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
-                if not self.truth.is_source(int(i), p):  # "all 3 found in 1" was a lie
+                source = self._found(int(i), p)
+                if source is None:  # "all 3 found in 1" was a lie
                     continue
-                prev = self.declared.get(int(i))
+                prev = self.declared.get(source)
                 if prev is None or (msg.t, msg.sender) < prev[:2]:
-                    self.declared[int(i)] = (msg.t, msg.sender, tuple(p))
+                    self.declared[source] = (msg.t, msg.sender, tuple(p))
         elif msg.kind == JOIN and 0 <= msg.sender < self.n_robots:
             self.joins.add((msg.sender, msg.t))
         elif msg.kind == RUN and msg.body["event"] == "finish" and 0 <= msg.sender < self.n_robots:
@@ -110,6 +122,15 @@ class RunLog:
                 return
             if isinstance(stats, dict):
                 self.traffic.setdefault(msg.sender, _counters(stats, self.n_robots))
+
+    def _found(self, declared: int, where: tuple[float, float]) -> int | None:
+        """The source a declaration found, or None."""
+        if not self.by_position:
+            return declared if self.truth.is_source(declared, where) else None
+        source = self.truth.source_near(where)
+        if len(self.declarations) < MAX_DECLARATIONS:
+            self.declarations.setdefault(declared, source is not None)
+        return source
 
     @property
     def iterations_run(self) -> int:
@@ -174,6 +195,16 @@ class RunLog:
                 for r, at in sorted(self.joins)
             ],
             "timing": {"decision_ms": decision_ms},
+            **(
+                {
+                    "declarations": {
+                        "total": len(self.declarations),
+                        "false": sum(not near for near in self.declarations.values()),
+                    }
+                }
+                if self.by_position
+                else {}
+            ),
         }
 
     def _last_seen(self, robot: int, before: int) -> int:

@@ -259,7 +259,8 @@ def _scenario(info: dict[str, Any]) -> tuple[Scenario, int]:
 def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
     """The result object of the recorded run (dias.result) and the filled RunLog."""
     grid = Grid(rec.scenario.map, rec.inputs.settings.grid_size)
-    log = RunLog(rec.inputs.n_robots, grid, rec.scenario)
+    measured = rec.inputs.settings.confirm == "measured"
+    log = RunLog(rec.inputs.n_robots, grid, rec.scenario, by_position=measured)
     for msg in rec.messages:
         log(msg)
     result = assemble_result(log, rec.scenario, rec.inputs)

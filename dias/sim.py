@@ -90,7 +90,7 @@ async def run_swarm(
         factory = policy
     n = scenario.n_robots
     grid = Grid(scenario.map, settings.grid_size)
-    log = RunLog(n, grid, scenario)
+    log = RunLog(n, grid, scenario, by_position=settings.confirm == "measured")
     service = FieldService(scenario, seed)
     bus_loss = loss or LossModel()
     bus = MemoryBus(n, field_handler=service.handle, loss=bus_loss, bounds=scenario.map)

@@ -202,6 +202,14 @@ class Scenario:
         margin = 0.5 * (hi - lo) + 6.0 * self.noise_std + 1e-9
         return lo - margin, hi + margin
 
+    def source_near(self, where: tuple[float, float]) -> int | None:
+        """The source nearest ``where`` if it is within the found radius, else None: which
+        source a declaration from measurements found (it cannot know the field's ids)."""
+        if not self.sources:
+            return None
+        d, k = min((math.dist(where, s.position), k) for k, s in enumerate(self.sources))
+        return k if d <= self.found_radius else None
+
     def is_source(self, source: int, where: tuple[float, float]) -> bool:
         """Whether source ``source`` is at ``where`` (to a billionth of the map's size): a
         declaration the truth backs, not a faulty or hostile robot's invention."""

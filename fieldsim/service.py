@@ -7,7 +7,8 @@ robot gets the same answers, bit for bit, from either.
 
 ``status`` is the experiment supervisor's stop signal: it tells a robot
 whether the swarm has found every source (each one handed out by ``detect``
-to some robot), so every robot stops at the same iteration, also one that
+to some robot, or, for robots that confirm sources from their measurements,
+declared within the found radius of it), so every robot stops at the same iteration, also one that
 missed a peer's declaration.  A robot uses it only to stop, never to decide.
 
 ``locate`` is for a robot restarted mid-run (``dias-agent --rejoin``): the world
@@ -222,8 +223,11 @@ class FieldService:
                 else {"id": found[0], "position": found[1]}
             )
         elif msg.kind == STATUS:
-            own = sorted(set(body["known"]) & self.issued)
-            reply = {"all_found": self.truth.all_found(own)}
+            own = set(body["known"]) & self.issued
+            for where in body.get("positions", ()):  # and by place (measured confirmation)
+                near = self.truth.scenario.source_near(where)
+                own |= set() if near is None else {near}
+            reply = {"all_found": self.truth.all_found(sorted(own))}
         elif msg.kind == CONFIRM:
             pairs = zip(body["ids"], body["positions"], strict=True)
             backed = sorted({(i, p) for i, p in pairs if self._backed(i, p)})

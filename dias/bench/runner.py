@@ -54,6 +54,7 @@ def run_one(task: Task) -> dict[str, Any]:
             "found_rule": result["found_rule"],
             "decision_ms_median": result["decision_ms_median"],
             "stop": result["stop"],
+            "declarations": result.get("declarations"),  # confirm=measured: scored by place
             "wall_s": result["timing"]["wall_s"],
             "wrmse": result["wrmse"],
             "loss": result["loss"],

@@ -12,7 +12,7 @@ import sys
 import textwrap
 
 from dias.bench.cli import add_run_options, report_failures, run_missing
-from dias.study import loss, stop
+from dias.study import confirm, loss, stop
 from fieldsim import ScenarioError
 from fieldsim.paper import SET_HELP
 from swarm.cliutil import OneLineParser, make_out_dir, run_tool
@@ -38,6 +38,10 @@ examples:
       hard trial (540 trials, about 40 minutes on 2 cores)
   dias-study stop --trials 5 --betas 1,2 --out runs/stop-small
       the first 5 trials of each set, two confidences
+  dias-study confirm --out runs/confirm
+      DIAS with sources confirmed by the field and from measurements alone, on
+      paper3, paper5 and paper7, 30 trials each (180 trials, about 25 minutes
+      on 2 cores)
 
 The trials are dias-bench's, recorded in OUT/trials.jsonl: rerunning with the
 same --out runs only what is missing.
@@ -77,6 +81,20 @@ def build_parser() -> argparse.ArgumentParser:
     _trial_options(s, "another setting for every trial, e.g. -p stop_cover=1.5")
     add_run_options(s, "stop", "trials.jsonl, stop.md and stop.png", "stop.png")
     _loss_parser(sub)
+    c = _study_parser(
+        sub,
+        confirm,
+        "-p confirm=measured: false declarations and what it costs, against the field",
+        policy="dias",
+        sets="paper3,paper5,paper7",
+        trials="30",
+        trials_help="trials of each set (default 30)",
+    )
+    c.add_argument(
+        "--max-iters", type=int, default=400, metavar="N", help="iteration cap (default 400)"
+    )
+    _trial_options(c, "another setting for every trial, e.g. -p confirm_level=0.05")
+    add_run_options(c, "confirm", "trials.jsonl, confirm.md and confirm.png", "confirm.png")
     return p
 
 
@@ -216,11 +234,28 @@ def stop_study(args: argparse.Namespace, command: str) -> int:
     )
 
 
+def confirm_study(args: argparse.Namespace, command: str) -> int:
+    by_rule = confirm.study_tasks(args)
+    return _study(
+        args,
+        by_rule,
+        "confirm",
+        lambda have: confirm.summarise(by_rule, have),
+        lambda rows: confirm.table_md(rows, command, args.max_iters),
+        confirm.figure,
+        lambda r: (
+            f"{r.set} confirmed by {r.rule}: all found in {r.all_found}/{r.trials}, "
+            f"{r.iterations_mean:.1f} iterations, {r.false} false of {r.declarations} "
+            f"declarations, {r.missed} sources missed"
+        ),
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``dias-study``; returns the exit status instead of exiting."""
     words = sys.argv[1:] if argv is None else list(argv)
     command = shlex.join([PROG, *words])
-    studies = {"stop": stop_study, "loss": loss_study}
+    studies = {"stop": stop_study, "loss": loss_study, "confirm": confirm_study}
     return run_tool(
         PROG,
         build_parser(),

@@ -80,8 +80,7 @@ SIZE_CAPS: dict[str, int] = {
     ESTIMATE: 4096 * _KIB,
     RUN: 64 * _KIB,
     **{kind: 1 * _KIB for kind in (*REPLY_OF, *REPLY_OF.values())},
-    CONFIRM: 64 * _KIB,  # as many ids as a sources message
-    CONFIRM_REPLY: 64 * _KIB,
+    **dict.fromkeys((CONFIRM, CONFIRM_REPLY, STATUS), 64 * _KIB),  # ids as a sources message
 }
 """Largest encoded message of each kind a receiver reads; larger ones are dropped unread.
 
@@ -174,12 +173,14 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
         "id": FieldSpec("int", optional=True, min=0),
         "position": FieldSpec("point", optional=True),
     },
-    STATUS: {"known": FieldSpec("ints", min=0)},
+    STATUS: {
+        "known": FieldSpec("ints", min=0),
+        "positions": FieldSpec("points", same_len="known", absent_ok=True),
+    },
     STATUS_REPLY: {"all_found": FieldSpec("bool")},
     CONFIRM: CONFIRM_BODY,
     CONFIRM_REPLY: CONFIRM_BODY,  # the claims the field backs
-    LOCATE: {},
-    # where the robot last sensed (its start if never), and the swarm's latest iteration
+    LOCATE: {},  # reply: where the robot last sensed (its start if never), the swarm's t
     LOCATE_REPLY: {"position": FieldSpec("point"), "t": FieldSpec("int", min=0)},
     JOIN: {},
     RUN: {
@@ -332,7 +333,7 @@ def validate(msg: Message, *, bounds: Bounds | None = None, n_robots: int | None
             raise InvalidMessage(f"body: missing field {name!r}")
         out[name] = _field(body[name], name, spec, bounds)
     for name, spec in schema.items():
-        if spec.same_len is not None and len(out[name]) != len(out[spec.same_len]):
+        if name in out and spec.same_len is not None and len(out[name]) != len(out[spec.same_len]):
             raise InvalidMessage(f"{name}: length differs from {spec.same_len}")
     return Message(kind, sender, t, r, to, out)
 
