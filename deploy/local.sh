@@ -49,6 +49,9 @@ security:                default: mutual TLS with a fresh CA in DIR/certs (dias-
                          --insecure     plain TCP, no certificates: anyone on the machine
                                         can read and forge the run's messages
                          --port P       the field's port, where everyone joins (default: free)
+ROS 2 view:              --ros2-view [HOST:]PORT  the recorder publishes the run under /dias
+                                        (rviz2: MarkerArray, OccupancyGrid) as a ROS 2 router
+                                        on HOST:PORT (HOST 127.0.0.1 unless given; docs/ros2.md)
 live view:               --view [HOST:]PORT  the recorder serves the run live: Foxglove connects
                                         to ws://HOST:PORT, a browser opens http://HOST:PORT/
                                         (HOST 127.0.0.1 unless given; docs/viewing.md);
@@ -73,7 +76,7 @@ die() { echo "local.sh: error: $*" >&2; exit 2; }
 
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
 declare -A ROBOT_EXTRA=()
-BODY=sim ROS_ROBOT=() ROS_DRIVE=holonomic
+BODY=sim ROS_ROBOT=() ROS_DRIVE=holonomic ROS2_VIEW=""
 OUT="" RUN="local-$$" QUIET=0 NO_FIGURE=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -114,6 +117,10 @@ while [ $# -gt 0 ]; do
       [ "${2##*:}" -ge 1 ] && [ "${2##*:}" -le 65535 ] || die "--view: port must be in 1..65535"
       RECORDER_EXTRA+=(--view "$2"); VIEW=1; shift 2 ;;
     --no-wait) RECORDER_EXTRA+=(--no-wait); shift ;;
+    --ros2-view)
+      [ $# -ge 2 ] || die "--ros2-view needs a value"
+      case "${2##*:}" in *[!0-9]*|"") die "--ros2-view must be [HOST:]PORT, got '$2'" ;; esac
+      ROS2_VIEW="$2"; shift 2 ;;
     *) die "unknown option '$1' (see deploy/local.sh --help)" ;;
   esac
 done
@@ -203,6 +210,10 @@ else
   exec 4>"$OUT/logs/recorder.out"  # opened here, with noclobber; tee only writes to it
   exec 3> >(tee /dev/fd/4 >&2) 4>&-
   RECORDER_EXTRA+=(--progress lines)
+fi
+if [ -n "$ROS2_VIEW" ]; then
+  case "$ROS2_VIEW" in *:*) ;; *) ROS2_VIEW="127.0.0.1:$ROS2_VIEW" ;; esac
+  RECORDER_EXTRA+=(--ros2-listen "$SCHEME/$ROS2_VIEW")
 fi
 "$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
   --exit-when-done "${RECORDER_EXTRA[@]}" >&3 2>"$OUT/logs/recorder.log" &

@@ -31,6 +31,7 @@ import zenoh
 
 from dias.mcaplog import JSON, MSGPACK, LogClock, McapLog
 from dias.progress import SceneProgress
+from dias.view import ros2 as ros2_view
 from dias.view.live import ViewError, add_view_argument, open_view
 from dias.view.stream import Observer, Sink, Stream, recording_sink
 from swarm.cliutil import OneLineParser, UsageError, number, run_tool
@@ -187,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
         f"{MAX_CHANNELS} topics, and only the run's keys, are recorded",
     )
     add_view_argument(p)
+    ros2_view.add_arguments(p)
     return p
 
 
@@ -289,6 +291,7 @@ async def record(
         loop.add_signal_handler(sig, stop.set)
     try:
         view = None if args.view is None else open_view(args.view, args, PROG)
+        ros = ros2_view.open_ros_view(args)
         session = await asyncio.to_thread(zsession.open_session, cfg)
     except (zsession.ZenohSetupError, ViewError):
         log.close()
@@ -307,7 +310,7 @@ async def record(
         args.run,
         admission,
         sinks=[] if view is None else [view.sink],
-        observers=[] if progress is None else [progress],
+        observers=[o for o in (progress, ros) if o is not None],
         exit_when_done=args.exit_when_done,
         linger=args.linger,
         note=note,
@@ -353,6 +356,8 @@ async def record(
             progress.close()
         if view is not None:
             view.close()
+        if ros is not None:
+            await asyncio.to_thread(ros.close)
     if rec.error is not None:
         print(f"{PROG}: error: writing {out}: {rec.error.strerror or rec.error}", file=sys.stderr)
         return log, rec.dropped, admission.refused, 1

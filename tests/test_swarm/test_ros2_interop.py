@@ -1,9 +1,11 @@
 """Interop of a whole ros2 run, checked by what did not write it: a Zenoh session listens to
-the ROS 2 robots' networks during deploy/local.sh --body ros2, and
+the ROS 2 robots' networks and the recorder's ROS 2 view during deploy/local.sh --body ros2,
+and
 
-* every sample's key parses under rmw_zenoh's documented key grammar, its payload decodes
-  with pycdr2 (Cyclone DDS's CDR) as the type the key names, and its attachment is the
-  33-byte layout (int64 sequence, int64 time, length 16, GID), read with ``struct``;
+* every sample's key (the robots', the agents' and the view's ``/dias``) parses under
+  rmw_zenoh's documented key grammar, its payload decodes with pycdr2 (Cyclone DDS's CDR)
+  as the type the key names, and its attachment is the 33-byte layout (int64 sequence,
+  int64 time, length 16, GID), read with ``struct``;
 * every graph token parses under the documented token grammar, with a QoS that parses;
 * every type hash in a key or token equals RIHS01 (REP 2011) computed here from the
   pycdr2 definitions, not by rosbags, which the product uses.
@@ -23,9 +25,10 @@ import pytest
 import zenoh
 from procs import ENV, local_cmd
 from pycdr2 import IdlStruct
-from pycdr2.types import array, float64, int32, uint32
+from pycdr2.types import array, float32, float64, int8, int32, sequence, uint8, uint32
 
 from swarm.net.zsession import make_config
+from swarm.ports import free_port
 
 # -- the message types, written out from their .msg files (ROS 2 Jazzy) -----------------------
 
@@ -107,26 +110,107 @@ class PoseStamped(IdlStruct, typename="geometry_msgs/msg/PoseStamped"):
     pose: Pose
 
 
-TYPES = {c.__idl_typename__: c for c in (Odometry, Float64, Twist, PoseStamped)}
+@dataclass
+class Duration(IdlStruct, typename="builtin_interfaces/msg/Duration"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class ColorRGBA(IdlStruct, typename="std_msgs/msg/ColorRGBA"):
+    r: float32
+    g: float32
+    b: float32
+    a: float32
+
+
+@dataclass
+class CompressedImage(IdlStruct, typename="sensor_msgs/msg/CompressedImage"):
+    header: Header
+    format: str
+    data: sequence[uint8]
+
+
+@dataclass
+class UVCoordinate(IdlStruct, typename="visualization_msgs/msg/UVCoordinate"):
+    u: float32
+    v: float32
+
+
+@dataclass
+class MeshFile(IdlStruct, typename="visualization_msgs/msg/MeshFile"):
+    filename: str
+    data: sequence[uint8]
+
+
+@dataclass
+class Marker(IdlStruct, typename="visualization_msgs/msg/Marker"):
+    header: Header
+    ns: str
+    id: int32
+    type: int32
+    action: int32
+    pose: Pose
+    scale: Vector3
+    color: ColorRGBA
+    lifetime: Duration
+    frame_locked: bool
+    points: sequence[Point]
+    colors: sequence[ColorRGBA]
+    texture_resource: str
+    texture: CompressedImage
+    uv_coordinates: sequence[UVCoordinate]
+    text: str
+    mesh_resource: str
+    mesh_file: MeshFile
+    mesh_use_embedded_materials: bool
+
+
+@dataclass
+class MarkerArray(IdlStruct, typename="visualization_msgs/msg/MarkerArray"):
+    markers: sequence[Marker]
+
+
+@dataclass
+class MapMetaData(IdlStruct, typename="nav_msgs/msg/MapMetaData"):
+    map_load_time: Time
+    resolution: float32
+    width: uint32
+    height: uint32
+    origin: Pose
+
+
+@dataclass
+class OccupancyGrid(IdlStruct, typename="nav_msgs/msg/OccupancyGrid"):
+    header: Header
+    info: MapMetaData
+    data: sequence[int8]
+
+
+TYPES = {
+    c.__idl_typename__: c
+    for c in (Odometry, Float64, Twist, PoseStamped, MarkerArray, OccupancyGrid)
+}
 """By ROS name (pkg/msg/Name); a key names its type pkg::msg::dds_::Name_."""
 
 # -- RIHS01, REP 2011, from the definitions above ----------------------------------------------
-FIELD_TYPE = {float64: 11, int32: 6, uint32: 7, str: 17}
-"""type_description_interfaces/msg/FieldType: DOUBLE, INT32, UINT32, STRING; NESTED_TYPE is
-1, a fixed array adds 48."""
+FIELD_TYPE = {int8: 2, uint8: 3, int32: 6, uint32: 7, float32: 10, float64: 11, bool: 15, str: 17}
+"""type_description_interfaces/msg/FieldType's ids; NESTED_TYPE is 1, a fixed array adds
+48, an unbounded sequence 144."""
 
 
 def _description(cls) -> dict:
     out = []
     for f in fields(cls):
         kind, capacity, nested = f.type, 0, ""
+        tid, holder = 0, getattr(kind, "__metadata__", (None,))[0]
+        if isinstance(holder, array | sequence):  # array[float64, 36], sequence[Point]
+            tid, capacity = (48, holder.length) if isinstance(holder, array) else (144, 0)
+            kind = holder.subtype
         if isinstance(kind, type) and issubclass(kind, IdlStruct):
-            tid, nested = 1, kind.__idl_typename__
-        elif kind in FIELD_TYPE:
-            tid = FIELD_TYPE[kind]
-        else:  # array[float64, 36]
-            inner, capacity = kind.__metadata__[0].subtype, kind.__metadata__[0].length
-            tid = FIELD_TYPE[inner] + 48
+            tid, nested = tid + 1, kind.__idl_typename__
+        else:
+            tid += FIELD_TYPE[kind]
         out.append({"name": f.name, "type": {"type_id": tid, "capacity": capacity,
                     "string_capacity": 0, "nested_type_name": nested}})  # fmt: skip
     return {"type_name": cls.__idl_typename__, "fields": out}
@@ -134,9 +218,11 @@ def _description(cls) -> dict:
 
 def _referenced(cls, seen: dict) -> None:
     for f in fields(cls):
-        if isinstance(f.type, type) and issubclass(f.type, IdlStruct):
-            seen[f.type.__idl_typename__] = f.type
-            _referenced(f.type, seen)
+        holder = getattr(f.type, "__metadata__", (None,))[0]
+        kind = holder.subtype if isinstance(holder, array | sequence) else f.type
+        if isinstance(kind, type) and issubclass(kind, IdlStruct):
+            seen[kind.__idl_typename__] = kind
+            _referenced(kind, seen)
 
 
 def rihs01(cls) -> str:
@@ -172,9 +258,10 @@ def test_every_ros2_message_of_a_run_decodes_independently(tmp_path) -> None:
     samples: list[tuple[str, bytes, bytes | None]] = []
     tokens: set[str] = set()
     lock = threading.Lock()
+    view = free_port()
     run = subprocess.Popen(
         local_cmd("--body", "ros2", "--insecure", "--period", "0.2", "--out", str(out),
-                  "--quiet", "--no-figure"),
+                  "--ros2-view", str(view), "--quiet", "--no-figure"),
         env=ENV, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     endpoints: list[str] = []
@@ -187,6 +274,7 @@ def test_every_ros2_message_of_a_run_decodes_independently(tmp_path) -> None:
             endpoints += [m.group(1)] if m else []
         time.sleep(0.05)
     assert len(endpoints) == 3, "the ROS 2 robots did not start"
+    endpoints.append(f"tcp/127.0.0.1:{view}")  # the recorder's ROS 2 view: /dias
     sessions = []
     for endpoint in endpoints:  # a client of each robot's router, which routes it all
         config = make_config((), [endpoint])
@@ -228,6 +316,12 @@ def test_every_ros2_message_of_a_run_decodes_independently(tmp_path) -> None:
         assert m.group(5) == hashes[ros_type], key
         decoded = TYPES[ros_type].deserialize(payload)
         assert decoded is not None and payload[:4] == b"\x00\x01\x00\x00"
+        if ros_type == "nav_msgs/msg/OccupancyGrid":  # what rviz2 draws, and sound
+            assert len(decoded.data) == decoded.info.width * decoded.info.height > 0
+            assert all(-1 <= v <= 100 for v in decoded.data)
+        if ros_type == "visualization_msgs/msg/MarkerArray":
+            groups = {m.ns for m in decoded.markers}
+            assert {"robots", "paths", "cells"} <= groups, groups
         assert att is not None and len(att) == 33, key
         seq, when, length, gid = struct.unpack("<qqB16s", att)
         assert length == 16 and when >= 0  # a step-clocked robot: its simulated time
@@ -236,8 +330,8 @@ def test_every_ros2_message_of_a_run_decodes_independently(tmp_path) -> None:
         topic = m.group(2).rsplit("/", 1)[1]
         seen[topic] = seen.get(topic, 0) + 1
     # the premise: the robots' reports and the agents' commands were all heard, many times
-    assert set(seen) == {"odom", "gas", "cmd_vel", "goal_pose"}, seen
-    assert min(seen.values()) >= 3 * 20, seen
+    assert set(seen) == {"odom", "gas", "cmd_vel", "goal_pose", "markers", "estimate"}, seen
+    assert min(seen.values()) >= 20, seen
 
     kinds = {}
     for token in tokens:
@@ -250,8 +344,8 @@ def test_every_ros2_message_of_a_run_decodes_independently(tmp_path) -> None:
         assert token.count("/") == 12, token
         assert QOS.match(m.group(13)), token
         assert m.group(12) == hashes[_ros_type(m.group(10), m.group(11))], token
-    # three robots and three agents, each a node with two publishers and a subscription
-    # (the agents: odom and gas in, cmd_vel and goal_pose out)
+    # three robots (odom and gas out, cmd_vel in), three agents (the other way round, and
+    # goal_pose out) and the recorder's view (markers and estimate out)
     assert kinds == {("dias_robot", "NN"): 3, ("dias_robot", "MP"): 6, ("dias_robot", "MS"): 3,
-                     ("dias_agent", "NN"): 3, ("dias_agent", "MP"): 6,
-                     ("dias_agent", "MS"): 6}, kinds  # fmt: skip
+                     ("dias_agent", "NN"): 3, ("dias_agent", "MP"): 6, ("dias_agent", "MS"): 6,
+                     ("dias_view", "NN"): 1, ("dias_view", "MP"): 2}, kinds  # fmt: skip
