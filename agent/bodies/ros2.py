@@ -386,6 +386,12 @@ def open_body(
             "--ros-command goal needs --ros-sync latest (a step-clocked robot steps on each "
             "velocity command)"
         )
+    if options.sync == "latest" and settings.confirm == "field":
+        raise ValueError(
+            "--ros-sync latest needs -p confirm=measured: a robot on its own clock measures "
+            "at its own steps, not at the swarm's iterations, so the field cannot place a "
+            "detection at an iteration"
+        )
     session = ros_session(args, robot_id, options)
     node = RosNode(session, options.domain, "dias_agent", options.namespace)
     return Ros2Body(

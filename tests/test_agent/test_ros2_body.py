@@ -4,10 +4,12 @@ TLS, and on holonomic robots without lag it is the simulation's run."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import re
 import subprocess
+from dataclasses import fields
 
 import pytest
 from procs import ENV, local_cmd
@@ -64,3 +66,43 @@ def test_the_ros2_body_is_chosen_by_name_and_its_options_are_checked() -> None:
             capture_output=True, text=True, timeout=60, env=ENV,
         )  # fmt: skip
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1, (bad, proc.stderr)
+
+
+@pytest.mark.processes
+def test_robots_on_their_own_clocks_find_every_source_from_measurements(tmp_path) -> None:
+    """Real robots run on their own clocks: the ROS 2 robots step every 0.2 s whatever the
+    agents do (--clock wall), the agents take the latest pose and a fresh reading each
+    0.2 s period (--ros-sync latest), and sources are confirmed from measurements alone.
+    Every source is found, and no declaration is false."""
+    out = tmp_path / "wall"
+    agent = "--ros-sync latest --ros-step 0.2"
+    proc = subprocess.run(
+        local_cmd("--body", "ros2", "-p", "confirm=measured", "--period", "0.2",
+                  "--ros-robot", "--clock wall --step 0.2", "--robot", "0", agent,
+                  "--robot", "1", agent, "--robot", "2", agent, "--out", str(out),
+                  "--quiet", "--no-figure"),
+        capture_output=True, text=True, timeout=600, env=ENV,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((out / "result.json").read_text())
+    assert result["all_found"], result["sources"]
+    assert result["declarations"]["false"] == 0, result["declarations"]
+    # the premise: each robot kept its own time (it stepped on, not once per iteration)
+    for i in range(3):
+        robot = (out / "logs" / f"ros2-robot-{i}.log").read_text()
+        steps = int(re.search(r"stopped after (\d+) steps", robot).group(1))
+        assert steps != result["iterations_run"], robot
+
+
+def test_a_robot_on_its_own_clock_cannot_ask_the_field_to_detect() -> None:
+    """--ros-sync latest with the field's detection is refused before the run: the robot's
+    clock, not the swarm's, times its measurements (one line, exit 2)."""
+    from agent.bodies.ros2 import Options, open_body
+    from agent.settings import Settings
+
+    options = Options(sync="latest")
+    args = argparse.Namespace(
+        **{f"ros_{f.name}": getattr(options, f.name) for f in fields(options)}
+    )
+    with pytest.raises(ValueError, match="confirm=measured"):
+        open_body(args, 0, (1.0, 1.0), None, None, Settings())
