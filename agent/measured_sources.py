@@ -6,8 +6,9 @@ those its peers handed it, never ground truth; not the GP's estimate either, whi
 reverts to its prior away from data and so peaks wherever data ends):
 
 * around the highest sample within ``confirm_radius`` r of the robot, a quadratic is
-  fitted to the samples within r of it; it must be well posed, curve down both ways,
-  and peak within r/2 of that sample, at ``confirm_level`` or more;
+  fitted to the samples within r of it (at least 12); it must be well posed, curve down both ways
+  by more than three standard errors of the fit, and peak within r/2 of that sample;
+  both the fitted peak and that sample reach ``confirm_level``;
 * the samples lie on every side of the fitted peak (no half-plane through it is empty
   of them): the peak is between measurements, not beyond them;
 * at least ``confirm_samples`` of them are the robot's own (it has been there);
@@ -27,12 +28,16 @@ swarm without asking anyone.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from agent.policy import RobotView
 
+MIN_FIT = 12
+"""Samples a peak's quadratic is fitted to, at least: twice its six coefficients, so that
+its residuals say how noisy the samples are (six would fit any six points exactly)."""
 ID_STRIDE = 2**32
 """A robot's declarations are numbered from ``robot id * ID_STRIDE``."""
 
@@ -55,7 +60,7 @@ def fitted_peak(
     (near ``centre``), and its value, if the fit is well posed, curves down both ways, and
     peaks within ``radius`` / 2 of ``centre``; else None."""
     d = (points - centre) / radius  # scaled, so the fit's conditioning means something
-    if len(d) < 6:
+    if len(d) < MIN_FIT:
         return None
     a = np.column_stack([np.ones(len(d)), d[:, 0], d[:, 1], d[:, 0] ** 2, d[:, 0] * d[:, 1],
                          d[:, 1] ** 2])  # fmt: skip
@@ -63,7 +68,14 @@ def fitted_peak(
     if rank < 6 or sv[-1] < 1e-3 * sv[0]:
         return None
     hessian = np.array([[2 * coef[3], coef[4]], [coef[4], 2 * coef[5]]])
-    if np.linalg.eigvalsh(hessian).max() >= 0:
+    flattest, axes = np.linalg.eigh(hessian)
+    # the curvature along the flattest axis must be below zero by three standard errors of
+    # the fit (its residuals give them): noise on a flat saddle can curve down by chance
+    e0, e1 = axes[:, -1]
+    along = np.array([2 * e0 * e0, 2 * e0 * e1, 2 * e1 * e1])  # d(e' H e)/d(c3, c4, c5)
+    spread = np.sum((a @ coef - values) ** 2) / (len(d) - 6)
+    error = math.sqrt(spread * along @ np.linalg.inv(a.T @ a)[3:, 3:] @ along)
+    if flattest[-1] + 3 * error >= 0:
         return None
     top = -np.linalg.solve(hessian, coef[1:3])
     if np.hypot(*top) > 0.5:
@@ -93,7 +105,9 @@ class MeasuredSources:
         if int(self._near(v.own, best, r).sum()) < s.confirm_samples:
             return None
         found = fitted_peak(X[around], y[around], best, r)
-        if found is None or found[1] < s.confirm_level or not surrounds(X[around], found[0]):
+        if found is None or min(found[1], y[around].max()) < s.confirm_level:
+            return None  # the level is reached by a measurement, not only by the fit
+        if not surrounds(X[around], found[0]):
             return None
         peak = found[0]
         known = np.array(list(v.known.values()), dtype=float).reshape(-1, 2)

@@ -35,14 +35,29 @@ def test_the_fitted_peak_of_a_sampled_gaussian_is_its_maximum() -> None:
         assert value == pytest.approx(1 / (2 * math.pi * variance), rel=0.02)
 
 
-def test_a_slope_a_saddle_and_a_line_of_samples_have_no_peak() -> None:
-    points = np.vstack([ring((5.0, 5.0), 0.3), [[5.0, 5.0]]])
+def test_a_slope_a_saddle_noise_and_a_line_of_samples_have_no_peak() -> None:
+    points = np.vstack([ring((5.0, 5.0), 0.3), ring((5.0, 5.0), 0.15), [[5.0, 5.0]]])
     centre = np.array([5.0, 5.0])
+    assert len(points) >= 12  # the premise: enough samples for a fit to be tried
     assert fitted_peak(points, 0.1 + 0.05 * points[:, 0], centre, 0.4) is None  # a slope
     saddle = (points[:, 0] - 5) ** 2 - (points[:, 1] - 5) ** 2
     assert fitted_peak(points, saddle, centre, 0.4) is None
-    line = np.column_stack([np.linspace(4.7, 5.3, 9), np.full(9, 5.0)])  # a robot passing by
+    # a flat field and the paper's noise: some draws curve down, none significantly
+    rng = np.random.default_rng(0)
+    d = points - centre
+    design = np.column_stack([np.ones(len(d)), d, d**2, d[:, 0] * d[:, 1]])
+    curved_down = 0
+    for _ in range(200):
+        flat = 0.05 + rng.normal(0.0, 0.001, len(points))
+        c = np.linalg.lstsq(design, flat, rcond=None)[0]  # 1, x, y, x^2, y^2, xy
+        hessian = np.array([[2 * c[3], c[5]], [c[5], 2 * c[4]]])
+        curved_down += bool(np.linalg.eigvalsh(hessian).max() < 0)
+        assert fitted_peak(points, flat, centre, 0.4) is None
+    assert curved_down > 10  # the premise: noise alone often curves down
+    line = np.column_stack([np.linspace(4.7, 5.3, 15), np.full(15, 5.0)])  # a robot passing by
     assert fitted_peak(line, bump(line), centre, 0.4) is None
+    # six samples fit any quadratic exactly: too few to tell a peak from noise
+    assert fitted_peak(points[:6], bump(points[:6]), centre, 0.4) is None
 
 
 def test_surrounds_means_no_empty_half_plane() -> None:
