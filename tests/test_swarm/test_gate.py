@@ -42,8 +42,11 @@ def test_only_a_tls_handshake_is_passed_through() -> None:
     try:
         for junk in (b"", b"GET / HTTP/1.1\r\n\r\n", bytes([0x16, 0x03, 0x01, 0xFF, 0xFF])):
             with socket.create_connection(("127.0.0.1", gate.port), 5) as s:
-                s.sendall(junk)
-                s.shutdown(socket.SHUT_WR)
+                # the gate may close a refused connection at any moment, even before the
+                # client is done (seen on a loaded machine: ENOTCONN at the shutdown)
+                with contextlib.suppress(OSError):
+                    s.sendall(junk)
+                    s.shutdown(socket.SHUT_WR)
                 with contextlib.suppress(ConnectionResetError):  # closed with bytes unread
                     assert s.recv(100) == b""  # closed by the gate
         with socket.create_connection(("127.0.0.1", gate.port), 5) as s:
