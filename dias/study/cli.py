@@ -40,7 +40,7 @@ examples:
       the first 5 trials of each set, two confidences
   dias-study confirm --out runs/confirm
       DIAS with sources confirmed by the field and from measurements alone, on
-      paper3, paper5 and paper7, 30 trials each (180 trials, about 25 minutes
+      paper3, paper5 and paper7, 30 trials each (180 trials, about 40 minutes
       on 2 cores)
 
 The trials are dias-bench's, recorded in OUT/trials.jsonl: rerunning with the
