@@ -34,10 +34,16 @@ from fieldsim.kinematics import LaggedSensor, Limits, Robot
 from fieldsim.scenario import Scenario, ScenarioError
 from swarm.cliutil import number, run_tool
 from swarm.net.pki import robot_identity
-from swarm.net.zsession import ENCODING, ZenohSetupError, make_config, open_session
+from swarm.net.zsession import (
+    ENCODING,
+    ZenohSetupError,
+    add_zenoh_arguments,
+    config_from_args,
+    open_session,
+)
 from swarm.ros2 import messages as rm
 from swarm.ros2.node import RosNode
-from swarm.ros2.wire import check_topic
+from swarm.ros2.options import add_domain_argument, namespace, topic
 from swarm.wire import keys
 from swarm.wire.codec import InvalidMessage, decode, encode
 from swarm.wire.messages import MEASURE, REPLY_OF, Message
@@ -46,6 +52,9 @@ PROG = "dias-ros2-robot"
 REPEAT_S = 0.2
 """Before its first command, a step-clocked robot repeats its first report this often (a
 body that subscribes late still hears where the robot starts)."""
+MAX_COMMAND = 1e3
+"""The largest speed (m/s) or turn rate (rad/s) a command may ask for; beyond it (or not
+finite) it is dropped: one absurd command must not make the robot's state overflow."""
 MAX_COMMANDS = 64
 """Commands waiting to be stepped; more are dropped (and counted)."""
 
@@ -98,7 +107,7 @@ class SimulatedRobot:
         self.node = node
         self.frame = args.frame
         self.commands: queue.Queue = queue.Queue(MAX_COMMANDS)
-        self.dropped = 0  # commands that were not finite, or came while too many waited
+        self.dropped = 0  # commands beyond MAX_COMMAND, or that came while too many waited
         self.steps = 0
         self._gas = node.publisher(args.reading, rm.FLOAT64)
         self._odom = node.publisher(args.pose, rm.ODOMETRY)
@@ -108,7 +117,7 @@ class SimulatedRobot:
     def _on_command(self, message, _when: int) -> None:
         """On Zenoh's thread: queue the command (nothing else runs here)."""
         command = rm.read_velocity(rm.TWIST, message)
-        if not all(math.isfinite(c) for c in command):
+        if not all(abs(c) <= MAX_COMMAND for c in command):  # NaN fails too
             self.dropped += 1
             return
         try:
@@ -190,10 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="the robot's id")
     add_scenario_arguments(p)
-    net = p.add_argument_group("network")
-    net.add_argument(
-        "--run", required=True, metavar="NAME", help="the run whose dias-fieldsim the sensor reads"
-    )
+    add_zenoh_arguments(p, title="network (--listen: where the body connects; --run: whose field)")
+    net = p.add_argument_group("as a ROS 2 router")
     net.add_argument(
         "--field-timeout",
         type=number(0, 3600, above=True),
@@ -202,53 +209,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="how long a reading may take (default 5)",
     )
     net.add_argument(
-        "--listen",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="where the robot's body connects, e.g. tcp/127.0.0.1:7460",
-    )
-    net.add_argument(
-        "--connect",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="a ROS 2 Zenoh network to join (an rmw_zenohd router)",
-    )
-    net.add_argument(
         "--mode",
         choices=("router", "peer"),
         default="router",
         help="router: like rmw_zenohd on a robot, it routes for the ROS 2 nodes that connect "
         "to it (the body, ros2 CLI, rviz2) (default router)",
     )
-    net.add_argument(
-        "--certs",
-        type=_folder,
-        metavar="DIR",
-        help="mutual TLS with robot N's certificate from this dias-certs folder, "
-        "and only robot N's ROS topics allowed (tls/ endpoints)",
-    )
     ros = p.add_argument_group("ROS 2 names")
-    ros.add_argument(
-        "--ros-domain",
-        type=int,
-        choices=range(233),
-        default=0,
-        metavar="ID",
-        help="the ROS domain id (default 0)",
-    )
+    add_domain_argument(ros)
     ros.add_argument(
         "--ros-namespace",
+        type=namespace,
         default="/robot_{id}",
         metavar="NS",
         help="the robot's namespace; {id} is its id (default /robot_{id})",
     )
-    ros.add_argument("--pose", default="odom", metavar="TOPIC", help="odometry (default odom)")
-    ros.add_argument("--reading", default="gas", metavar="TOPIC", help="reading (default gas)")
-    ros.add_argument(
-        "--cmd-vel", default="cmd_vel", metavar="TOPIC", help="velocity commands (default cmd_vel)"
-    )
+    for flag, default, what in (
+        ("--pose", "odom", "odometry"),
+        ("--reading", "gas", "the reading"),
+        ("--cmd-vel", "cmd_vel", "velocity commands"),
+    ):
+        ros.add_argument(flag, type=topic, default=default, metavar="TOPIC",
+                         help=f"{what}, in the namespace (default {default})")  # fmt: skip
     ros.add_argument("--frame", default="map", metavar="FRAME", help="pose frame (default map)")
     body = p.add_argument_group("robot")
     body.add_argument(
@@ -306,31 +288,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _folder(value: str):
-    from pathlib import Path
-
-    path = Path(value)
-    if not path.is_dir():
-        raise argparse.ArgumentTypeError(f"no such folder: {value}")
-    return path
-
-
 def serve(args: argparse.Namespace) -> int:
     scenario = load_scenario(args)
     if not 0 <= args.id < scenario.n_robots:
         raise ValueError(f"--id {args.id} is out of range for {scenario.n_robots} robots")
-    try:
-        namespace = check_topic(args.ros_namespace.format(id=args.id))
-        for topic in (args.pose, args.reading, args.cmd_vel):
-            check_topic(topic if topic.startswith("/") else f"{namespace}/{topic}")
-    except (KeyError, IndexError) as e:
-        raise ValueError(f"--ros-namespace {args.ros_namespace!r}: {e}") from None
-    cfg = make_config(
-        args.listen, args.connect, None, certs=args.certs, identity=robot_identity(args.id),
-        run=args.run, ros=(args.ros_domain, namespace),
-    )  # fmt: skip
-    if args.mode == "router":
-        cfg.insert_json5("mode", '"router"')
+    ns = args.ros_namespace.format(id=args.id)
+    cfg = config_from_args(args, robot_identity(args.id), ros=(args.ros_domain, ns), mode=args.mode)
     if args.check:
         return 0
     session = open_session(cfg)
@@ -338,12 +301,12 @@ def serve(args: argparse.Namespace) -> int:
     caught: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda s, _f: (caught.append(s), stop.set()))
-    node = RosNode(session, args.ros_domain, "dias_robot", namespace)
+    node = RosNode(session, args.ros_domain, "dias_robot", ns)
     try:
         robot = SimulatedRobot(args, scenario, node)
         if not args.quiet:
             print(
-                f"{PROG} {args.id}: {args.kinematics} robot in {namespace}, listening on "
+                f"{PROG} {args.id}: {args.kinematics} robot in {ns}, listening on "
                 f"{' '.join(args.listen) or 'nothing'}",
                 file=sys.stderr,
             )

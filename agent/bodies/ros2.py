@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import math
-import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
@@ -45,6 +44,7 @@ from swarm.cliutil import number
 from swarm.link.transport import Transport
 from swarm.net.zsession import call_on_loop, make_config, open_session
 from swarm.ros2 import messages as rm
+from swarm.ros2 import options as opts
 from swarm.ros2 import wire
 from swarm.ros2.node import RosNode
 
@@ -292,25 +292,6 @@ class Ros2Body:
         self.node.session.close()
 
 
-def _topic(value: str) -> str:
-    try:
-        return wire.check_topic(value if value.startswith("/") else "/" + value) and value
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
-
-
-def _namespace(value: str) -> str:
-    try:
-        return wire.check_topic(value.format(id=0)) and value
-    except (ValueError, KeyError, IndexError) as e:
-        raise argparse.ArgumentTypeError(f"not a namespace: {value!r} ({e})") from None
-
-
-def _domain() -> int:
-    raw = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
-    return int(raw) if raw.isdigit() and int(raw) <= 232 else 0
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("ros2 body (a ROS 2 robot over rmw_zenoh's wire format)")
     # fmt: off
@@ -320,7 +301,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         ("cmd-vel", rm.VELOCITY_TYPES, "cmd_vel", "TOPIC", "the velocity it is sent"),
         ("goal", None, "goal_pose", "TOPIC", "the goal it is sent (a PoseStamped)"),
     ):
-        g.add_argument(f"--ros-{name}", type=_topic, default=default, metavar=metavar,
+        g.add_argument(f"--ros-{name}", type=opts.topic, default=default, metavar=metavar,
                        help=f"{what}: a topic in the namespace (default {default})")
         if kind:
             g.add_argument(f"--ros-{name}-type", choices=kind, default=kind[0], metavar="TYPE",
@@ -328,9 +309,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--ros-connect", action="append", default=[], metavar="ENDPOINT",
                    help="the robot's ROS 2 router: its rmw_zenohd, or a dias-ros2-robot "
                    f"(repeatable; default {DEFAULT_ROUTER})")
-    g.add_argument("--ros-domain", type=int, choices=range(233), default=_domain(),
-                   metavar="ID", help="the ROS domain id (default $ROS_DOMAIN_ID, else 0)")
-    g.add_argument("--ros-namespace", type=_namespace, default="/robot_{id}", metavar="NS",
+    opts.add_domain_argument(g)
+    g.add_argument("--ros-namespace", type=opts.namespace, default="/robot_{id}", metavar="NS",
                    help="the robot's namespace; {id} is the robot's id (default /robot_{id})")
     g.add_argument("--ros-command", choices=("velocity", "goal", "both"), default="both",
                    help="what the robot is sent each iteration (default both)")
@@ -366,9 +346,8 @@ def ros_session(args: argparse.Namespace, robot_id: int, options: Options):
     connect = args.ros_connect or [DEFAULT_ROUTER]
     cfg = make_config(
         (), connect, None, certs=args.certs, identity=robot_identity(robot_id), run=args.run,
-        ros=(options.domain, options.namespace),
+        ros=(options.domain, options.namespace), mode="client",
     )  # fmt: skip
-    cfg.insert_json5("mode", '"client"')
     return open_session(cfg)
 
 

@@ -29,6 +29,7 @@ from swarm.net.zsession import make_config, open_session
 from swarm.ros2 import messages as rm
 from swarm.ros2 import wire
 from swarm.ros2.node import RosNode
+from swarm.ros2.options import add_domain_argument
 
 MARKERS, ESTIMATE = "/dias/markers", "/dias/estimate"
 MARKER_ARRAY, OCCUPANCY = "visualization_msgs/msg/MarkerArray", "nav_msgs/msg/OccupancyGrid"
@@ -131,8 +132,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "listening here, e.g. tcp/localhost:7447, where rviz2 with rmw_zenoh looks by "
         "default (docs/ros2.md)",
     )
-    g.add_argument("--ros2-domain", type=int, choices=range(233), default=0, metavar="ID",
-                   help="its ROS domain id (default 0)")  # fmt: skip
+    add_domain_argument(g, "--ros2-domain")
 
 
 def open_ros_view(args: argparse.Namespace) -> RosView | None:
@@ -141,8 +141,7 @@ def open_ros_view(args: argparse.Namespace) -> RosView | None:
         return None
     cfg = make_config(
         args.ros2_listen, (), None, certs=args.certs, identity=pki.SUPERVISOR_IDENTITY,
-        run=args.run, ros=(args.ros2_domain, "/dias"),
+        run=args.run, ros=(args.ros2_domain, "/dias"), mode="router",
     )  # fmt: skip
-    cfg.insert_json5("mode", '"router"')
     session = open_session(cfg)
     return RosView(RosNode(session, args.ros2_domain, "dias_view", "/dias"))

@@ -47,8 +47,10 @@ def make_config(
     identity: str | None = None,
     run: str | None = None,
     ros: tuple[int, str] | None = None,
+    mode: str = "peer",
 ) -> zenoh.Config:
-    """Peer-mode config: multicast scouting off, explicit endpoints, bounded messages.
+    """A ``mode`` (peer, client, router) config: multicast scouting off, explicit endpoints,
+    bounded messages.
 
     Multicast scouting would reach out over the default interface, so parallel
     runs on one machine could find each other; runs are joined by endpoints
@@ -64,8 +66,9 @@ def make_config(
             cfg = zenoh.Config.from_file(str(config_file))
         else:
             cfg = zenoh.Config()
-            cfg.insert_json5("mode", '"peer"')
             cfg.insert_json5("scouting/multicast/enabled", "false")
+        if config_file is None or mode != "peer":
+            cfg.insert_json5("mode", json.dumps(mode))
         # Zenoh reassembles up to 1 GiB by default; nothing of ours is near this.  (Measured on
         # 1.10.2: not enforced on loopback TCP, so Intake's caps are what holds.)
         cfg.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE_BYTES + 4096))
@@ -225,8 +228,9 @@ def add_zenoh_arguments(p, *, default_run: str | None = None, title: str = "netw
     )
 
 
-def config_from_args(args, identity: str) -> zenoh.Config:
-    """The session config of a process holding ``identity``, from add_zenoh_arguments'."""
+def config_from_args(args, identity: str, **kwargs: Any) -> zenoh.Config:
+    """The session config of a process holding ``identity``, from add_zenoh_arguments'
+    (``kwargs``: make_config's ``ros`` and ``mode``)."""
     return make_config(
         args.listen,
         args.connect,
@@ -234,6 +238,7 @@ def config_from_args(args, identity: str) -> zenoh.Config:
         certs=args.certs,
         identity=identity,
         run=args.run,
+        **kwargs,
     )
 
 

@@ -277,9 +277,7 @@ def test_every_ros2_message_of_a_run_decodes_independently(tmp_path) -> None:
     endpoints.append(f"tcp/127.0.0.1:{view}")  # the recorder's ROS 2 view: /dias
     sessions = []
     for endpoint in endpoints:  # a client of each robot's router, which routes it all
-        config = make_config((), [endpoint])
-        config.insert_json5("mode", '"client"')
-        sessions.append(zenoh.open(config))
+        sessions.append(zenoh.open(make_config((), [endpoint], mode="client")))
     try:
 
         def on_sample(sample: zenoh.Sample) -> None:

@@ -23,8 +23,7 @@ from swarm.ros2.node import RosNode
 
 def _client(endpoint: str, certs, identity: str) -> zenoh.Session:
     """A client with ``identity``'s certificate and no access rules (it may send anything)."""
-    config = make_config((), [endpoint])
-    config.insert_json5("mode", '"client"')
+    config = make_config((), [endpoint], mode="client")
     config.insert_json5("transport/link/tls", json.dumps(zsecurity.tls_link(certs, identity)))
     return zenoh.open(config)
 
