@@ -1,10 +1,12 @@
 """A robot's ROS 2 topics answer to that robot's certificate only: with mutual TLS, a
 simulated ROS 2 robot obeys commands from a session holding its own key, and drops those
-from another robot's certificate, even one whose session has no access rules of its own."""
+from another robot's certificate, even one whose session has no access rules of its own;
+absurd commands from its own key (a broken body) are dropped too."""
 
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 import subprocess
@@ -48,12 +50,14 @@ def test_only_robot_0s_certificate_commands_robot_0(tmp_path) -> None:
             node = RosNode(session, 0, "probe", "/robot_0")
             pub = node.publisher("cmd_vel", rm.TWIST)
             time.sleep(0.5)
-            for _ in range(commands):
-                pub.put(rm.TWIST, rm.twist(0.1, 0.0, 0.0))
+            absurd = [rm.twist(0.0, 0.0, 1e308), rm.twist(math.nan, 0.0, 0.0)]
+            for message in [*(absurd if identity == "robot-0" else []),
+                            *[rm.twist(0.1, 0.0, 0.0)] * commands]:  # fmt: skip
+                pub.put(rm.TWIST, message)
                 time.sleep(0.1)
             time.sleep(0.5)
-            # the premise: the hostile session really sent them (nothing of its own held them)
-            assert node.counts.published == commands
+            # the premise: each session really sent them (nothing of its own held them)
+            assert node.counts.published == commands + 2 * (identity == "robot-0")
     finally:
         for session in sessions:
             session.close()
@@ -61,3 +65,5 @@ def test_only_robot_0s_certificate_commands_robot_0(tmp_path) -> None:
         _, err = robot.communicate(timeout=30)
     steps = int(re.search(r"stopped after (\d+) steps", err).group(1))
     assert steps == 3, err  # robot-0's three commands, none of robot-1's five
+    # robot 0's own two absurd commands (a broken body) were dropped, not stepped
+    assert "dropped 2 commands" in err, err
