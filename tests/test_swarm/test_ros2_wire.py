@@ -1,14 +1,10 @@
 """swarm.ros2.wire against what it did not make: the examples of rmw_zenoh's design
 document (docs/design.md at upstream/0.2.10 of ros2-gbp/rmw_zenoh-release, quoted here),
 the attachment's layout written out byte by byte, and CDR decoded by pycdr2 (Cyclone DDS's
-IDL), a library that did not encode it.  (No ``from __future__ import annotations``:
-pycdr2 reads the field types of its dataclasses at run time.)"""
-
-from dataclasses import dataclass
+IDL, tests/ros2_types.py), a library that did not encode it."""
 
 import pytest
-from pycdr2 import IdlStruct
-from pycdr2.types import float64, int32, uint32
+from ros2_types import PoseStamped, String, rihs01
 
 from swarm.ros2 import wire
 
@@ -18,6 +14,7 @@ STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f
 
 def test_topic_keys_are_the_design_documents() -> None:
     assert wire.type_hash("std_msgs/msg/String") == STRING_HASH
+    assert rihs01(String) == STRING_HASH  # the tests' own REP 2011 hash, anchored too
     assert wire.topic_key(0, "/chatter", "std_msgs/msg/String", STRING_HASH) == (
         f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
     )
@@ -65,45 +62,6 @@ def test_the_attachment_is_sequence_time_and_gid_in_33_bytes() -> None:
         wire.read_attachment(data[:20])
     with pytest.raises(ValueError, match="16 bytes"):
         wire.attachment(1, 0, b"short")
-
-
-@dataclass
-class Time(IdlStruct, typename="builtin_interfaces/msg/Time"):
-    sec: int32
-    nanosec: uint32
-
-
-@dataclass
-class Header(IdlStruct, typename="std_msgs/msg/Header"):
-    stamp: Time
-    frame_id: str
-
-
-@dataclass
-class Point(IdlStruct, typename="geometry_msgs/msg/Point"):
-    x: float64
-    y: float64
-    z: float64
-
-
-@dataclass
-class Quaternion(IdlStruct, typename="geometry_msgs/msg/Quaternion"):
-    x: float64
-    y: float64
-    z: float64
-    w: float64
-
-
-@dataclass
-class Pose(IdlStruct, typename="geometry_msgs/msg/Pose"):
-    position: Point
-    orientation: Quaternion
-
-
-@dataclass
-class PoseStamped(IdlStruct, typename="geometry_msgs/msg/PoseStamped"):
-    header: Header
-    pose: Pose
 
 
 def test_cdr_decodes_with_a_library_that_did_not_encode_it() -> None:
