@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from statistics import mean, median
 
-from dias.bench.cli import build_parser as bench_parser
-from dias.bench.tasks import Task, make_tasks
+from dias.bench.tasks import Task
+from dias.study.trials import bench_tasks
 
 RULES = ("field", "measured")
 
@@ -42,16 +42,7 @@ class Row:
 
 def study_tasks(args: argparse.Namespace) -> dict[str, list[Task]]:
     """The benchmark trials of each rule, as ``dias-bench`` would make them."""
-    out: dict[str, list[Task]] = {}
-    for rule in RULES:
-        argv = ["--algorithms", args.policy, "--sets", args.sets, "--seed", str(args.seed)]
-        argv += ["--max-iters", str(args.max_iters), "--jobs", str(args.jobs)]
-        if args.trials:
-            argv += ["--trials", args.trials]
-        for item in [f"confirm={rule}", *args.param]:
-            argv += ["-p", item]
-        out[rule] = make_tasks(bench_parser().parse_args(argv))[0]
-    return out
+    return {rule: bench_tasks(args, [f"confirm={rule}"]) for rule in RULES}
 
 
 def summarise(by_rule: dict[str, list[Task]], records: dict[str, dict]) -> list[Row]:

@@ -18,8 +18,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from statistics import mean, median
 
-from dias.bench.cli import build_parser as bench_parser
-from dias.bench.tasks import Task, make_tasks
+from dias.bench.tasks import Task
+from dias.study.trials import bench_tasks
 from swarm.cliutil import UsageError
 
 ALL_KINDS = "consensus,state,samples,sources"
@@ -86,16 +86,7 @@ def grid(args: argparse.Namespace) -> list[Point]:
 
 def study_tasks(args: argparse.Namespace) -> dict[Point, list[Task]]:
     """The benchmark trials of every point, as ``dias-bench`` would make them."""
-    out: dict[Point, list[Task]] = {}
-    for point in grid(args):
-        argv = ["--algorithms", args.policy, "--sets", args.sets, "--seed", str(args.seed)]
-        argv += ["--max-iters", str(args.max_iters), "--jobs", str(args.jobs)]
-        argv += ["--trials", args.trials, "--runtime", args.runtime]
-        argv += point.options(args.loss_seed)
-        for item in args.param:
-            argv += ["-p", item]
-        out[point] = make_tasks(bench_parser().parse_args(argv))[0]
-    return out
+    return {point: bench_tasks(args, options=point.options(args.loss_seed)) for point in grid(args)}
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from statistics import mean
 
-from dias.bench.cli import build_parser as bench_parser
-from dias.bench.tasks import Task, make_tasks
+from dias.bench.tasks import Task
+from dias.study.trials import bench_tasks
 from swarm.cliutil import UsageError
 
 
@@ -51,17 +51,10 @@ def parse_betas(text: str) -> list[float]:
 
 def study_tasks(args: argparse.Namespace) -> dict[float, list[Task]]:
     """The benchmark trials of every ``stop_beta``, as ``dias-bench`` would make them."""
-    out: dict[float, list[Task]] = {}
-    for beta in parse_betas(args.betas):
-        argv = ["--algorithms", args.policy, "--sets", args.sets, "--seed", str(args.seed)]
-        argv += ["--max-iters", str(args.max_iters), "--jobs", str(args.jobs)]
-        if args.trials:
-            argv += ["--trials", args.trials]
-        for item in ["stop=self", f"stop_beta={beta:g}", *args.param]:
-            argv += ["-p", item]
-        bench_args = bench_parser().parse_args(argv)
-        out[beta] = make_tasks(bench_args)[0]
-    return out
+    return {
+        beta: bench_tasks(args, ["stop=self", f"stop_beta={beta:g}"])
+        for beta in parse_betas(args.betas)
+    }
 
 
 def _group(set_name: str) -> str:

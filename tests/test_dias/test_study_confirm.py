@@ -38,3 +38,17 @@ def test_a_short_study_compares_the_two_rules_end_to_end(
     assert f"| paper3 | measured | 1 | 1 | {measured['iterations']:.1f}" in md
     assert f"| {ratio:.2f}x | {measured['declarations']['total']} | 0 (0.0%) | 0 |" in md
     assert "confirmed by measured: all found in 1/1" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("study", ["confirm", "stop", "loss"])
+def test_every_study_runs_its_trials_where_runtime_says(study: str) -> None:
+    """--runtime zenoh reaches each trial (stop and confirm once ran in process whatever it
+    said)."""
+    from dias.study import confirm, loss, stop
+    from dias.study.cli import build_parser
+
+    module = {"confirm": confirm, "stop": stop, "loss": loss}[study]
+    argv = [study, "--sets", "paper3", "--trials", "1", "--runtime", "zenoh"]
+    groups = module.study_tasks(build_parser().parse_args(argv))
+    tasks = [t for ts in groups.values() for t in ts]
+    assert tasks and {t.runtime for t in tasks} == {"zenoh"}
