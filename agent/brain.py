@@ -145,7 +145,7 @@ class Brain:
         self.clock = ComputeClock()
         value = await self.body.sense(t)
         with self.clock:
-            if value is not None:
+            if value is not None and self.budget.readable(value, self.id):  # a broken sensor
                 self.samples.add(self.position, value, own=True, key=(t, self.id, 0))
         await self.update_voronoi(t)
         await self.hand_off_samples(t)
@@ -212,7 +212,7 @@ class Brain:
         peers = sorted(self.transport.members(t) - {self.id})
         if not peers:
             return
-        own = np.array(self.samples.own)
+        own = np.array(self.samples.own, dtype=int)  # none yet: a sensor that did not answer
         if self.shares_all:
             due = {j: own for j in peers}
         else:

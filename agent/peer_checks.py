@@ -3,7 +3,8 @@
 A peer with a valid certificate can still be broken or hostile, so a message that
 decodes and validates is also checked for plausibility before it reaches the estimate:
 
-* a sample's value lies in the sensor's range (:meth:`fieldsim.Scenario.sensor_range`);
+* a sample's value lies in the sensor's range (:meth:`fieldsim.Scenario.sensor_range`),
+  and so does a robot's own reading (a real body's sensor can break);
 * a peer hands over only its own samples, one per iteration it has run, so all it has
   handed over by iteration t is at most t + 1 samples (counted afresh when it rejoins,
   as it then sends them again);
@@ -18,6 +19,7 @@ member then costs the others at most its own data.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -38,13 +40,24 @@ class SampleBudget:
         """``peer`` is a member again (rejoined, or back after being lost): it sends again."""
         self._received.pop(peer, None)
 
+    def readable(self, value: float, robot: int) -> bool:
+        """Whether ``robot``'s own reading is finite and in the sensor's range (counted as
+        ``implausible`` if not): a broken sensor's is not taken, as a peer's is not."""
+        ok = math.isfinite(value) and (self.range is None or self._in_range([value]))
+        if not ok:
+            self.stats.reject(robot, "implausible")
+        return ok
+
+    def _in_range(self, values) -> bool:
+        return self.range[0] <= min(values) and max(values) <= self.range[1]
+
     def accept(self, msg: Message) -> bool:
         """Whether a samples message is plausible; if so it is charged to its sender."""
         values = msg.body["values"]
         used = self._received.get(msg.sender, 0)
         ok = used + len(values) <= msg.t + 1
         if ok and self.range is not None and values:
-            ok = self.range[0] <= min(values) and max(values) <= self.range[1]
+            ok = self._in_range(values)
         if not ok:
             self.stats.reject(msg.sender, "implausible")
             return False

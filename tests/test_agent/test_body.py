@@ -4,6 +4,7 @@ same brain and policies; the paper's simulated body is what runs when none is gi
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -121,3 +122,25 @@ def test_local_sh_drives_a_body_from_a_file_as_the_in_process_swarm_does(
     assert zenoh["trajectories"] != simulate(SCENE)["trajectories"]  # the premise: its body
     for key in ("iterations", "trajectories", "modes", "targets", "sources", "wrmse"):
         assert zenoh[key] == sim[key], key
+
+
+class BrokenSensor(SimBody):
+    """The simulated robot, whose sensor reads 1e308 or NaN every third iteration."""
+
+    async def sense(self, t):
+        value = await super().sense(t)
+        return (1e308, math.nan, value)[t % 3]
+
+
+def test_a_broken_sensors_readings_are_not_taken_and_the_run_goes_on() -> None:
+    result = simulate(
+        SCENE,
+        body=lambda i, start, grid, endpoint, settings: BrokenSensor(
+            i, start, grid, endpoint, settings.timeout
+        ),
+    )
+    # the premise: the absurd readings were there, and each was counted, not taken
+    dropped = [result["traffic"][str(r)].get("implausible", 0) for r in range(3)]
+    assert all(n >= result["iterations_run"] // 3 for n in dropped), dropped
+    assert result["all_found"], result["sources"]
+    assert all(math.isfinite(w) for w in result["wrmse"])
