@@ -245,6 +245,8 @@ class Ros2Body:
             c, s = math.cos(yaw), math.sin(yaw)
             if o.drive == "holonomic":
                 fwd, left, turn = c * world[0] + s * world[1], -s * world[0] + c * world[1], 0.0
+            elif not world.any():  # stopped: no heading to turn to
+                fwd = left = turn = 0.0
             else:
                 err = math.atan2(world[1], world[0]) - yaw
                 err = math.atan2(math.sin(err), math.cos(err))
@@ -263,8 +265,11 @@ class Ros2Body:
         return time.time_ns()
 
     def hold(self) -> None:
-        """Stop where it is: a zero velocity, and the model's velocity zeroed."""
+        """Stop where it is: the model's velocity zeroed, and a robot on its own clock told
+        to stop (in step mode a robot sent nothing does not move)."""
         self._state = np.concatenate([self._state[:2], np.zeros(2)])
+        if self.options.sync == "latest":
+            self._command(self._state, None)
 
     async def detect(self, t: int) -> tuple[int, tuple[float, float]] | None:
         return await self.field.detect(t, tuple(self.grid.from_unit(self._state[:2])))

@@ -106,3 +106,49 @@ def test_a_robot_on_its_own_clock_cannot_ask_the_field_to_detect() -> None:
     )
     with pytest.raises(ValueError, match="confirm=measured"):
         open_body(args, 0, (1.0, 1.0), None, None, Settings())
+
+
+class _Publisher:
+    def __init__(self) -> None:
+        self.sent: list = []
+
+    def put(self, ros_type, message, time_ns=None) -> None:
+        self.sent.append((ros_type, message))
+
+
+class _Node:
+    """A stand-in for a RosNode: what the body publishes, kept by topic."""
+
+    def __init__(self) -> None:
+        self.publishers: dict[str, _Publisher] = {}
+
+    def subscribe(self, *args, **kwargs) -> None:
+        pass
+
+    def publisher(self, topic, ros_type, qos=None) -> _Publisher:
+        return self.publishers.setdefault(topic, _Publisher())
+
+
+def test_a_robot_on_its_own_clock_told_to_hold_is_sent_a_stop() -> None:
+    """A real robot keeps its last velocity until told otherwise: a hold sends it a zero
+    velocity (no turn either, with no heading to turn to), and a move the model's."""
+    import asyncio
+
+    import numpy as np
+
+    from agent.bodies.ros2 import Options, Ros2Body
+    from agent.estimate.grid import Grid
+    from swarm.ros2 import messages as rm
+
+    async def run() -> list:
+        node = _Node()
+        body = Ros2Body(0, (5.0, 5.0), Grid(((0.0, 10.0), (0.0, 10.0))), node, None,
+                        Options(sync="latest", drive="unicycle"), 1.0)  # fmt: skip
+        body._pose = rm.Pose(5.0, 5.0, 1.0)  # facing 1 rad
+        await body.move(np.array([1.0, 0.0]), None)  # speeds up along +x
+        body.hold()
+        return [rm.read_velocity(t, m) for t, m in node.publishers["cmd_vel"].sent]
+
+    moving, stopped = asyncio.run(run())
+    assert moving[0] > 0 and moving[2] == pytest.approx(-1.0)  # ahead, turning to face +x
+    assert stopped == (0.0, 0.0, 0.0)
