@@ -289,11 +289,15 @@ async def record(
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):  # installed first: a signal always finishes
         loop.add_signal_handler(sig, stop.set)
+    view = ros = None
     try:
         view = None if args.view is None else open_view(args.view, args, PROG)
         ros = ros2_view.open_ros_view(args)
         session = await asyncio.to_thread(zsession.open_session, cfg)
     except (zsession.ZenohSetupError, ViewError):
+        for opened in (view, ros):  # a session left open would hang the exit
+            if opened is not None:
+                opened.close()
         log.close()
         out.unlink(missing_ok=True)
         raise
