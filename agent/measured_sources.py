@@ -14,13 +14,14 @@ reverts to its prior away from data and so peaks wherever data ends):
 * at least ``confirm_samples`` of them are the robot's own (it has been there);
 * no source it knows is within r of the peak (that one is found already).
 
-The declared position is the fitted peak. A peer's declaration is adopted unless the
+The declared position is the fitted peak. A peer's declaration is adopted only where some
+robot reported being (within r; the declarer must have measured there), and unless the
 robot's data (its own samples and those handed to it) contradicts it: it has samples
-within r of the claimed place, and none of them reaches the level. Each contradicted
-claim is counted against its sender (``unconfirmed``), as the field's refusals are. A
-claim where the robot has not been cannot be checked, and is believed: a hostile peer
-can make its neighbours think a source is somewhere they have not looked, which costs
-them that place's search, no more (docs/ros2.md).
+within r of the claimed place, and none of them reaches the level. Each refused claim is
+counted against its sender (``unconfirmed``), as the field's refusals are. A claim on a
+robot's path where no one else has measured cannot be checked further, and is believed: a
+hostile peer can make its neighbours think a source lies on its own path, which costs
+them that place's search, not the places it never went (docs/ros2.md).
 
 Ids are the robot's own: ``robot id * 2**32 + k`` for its k-th declaration, unique in the
 swarm without asking anyone.
@@ -119,12 +120,16 @@ class MeasuredSources:
     async def confirm(
         self, t: int, ids: Sequence[int], positions: Sequence[tuple[float, float]]
     ) -> Mapping:
-        """The claims the robot's data does not contradict."""
+        """The claims made where a robot has been that the robot's data does not
+        contradict."""
         v, s = self.view, self.view.settings
-        X, y = v.X, v.y
+        X, y, seen, r = v.X, v.y, v.seen, s.confirm_radius
         backed = []
         for i, p in zip(ids, positions, strict=True):
-            near = self._near(X, np.asarray(p, dtype=float), s.confirm_radius)
+            where = np.asarray(p, dtype=float)
+            if not self._near(seen, where, r).any():
+                continue  # no robot reported being there: nobody measured a peak there
+            near = self._near(X, where, r)
             if not near.any() or y[near].max() >= s.confirm_level:
                 backed.append((i, p))
         return {"ids": [i for i, _ in backed], "positions": [p for _, p in backed]}

@@ -68,10 +68,10 @@ def test_surrounds_means_no_empty_half_plane() -> None:
     assert surrounds(np.array([[0.0, 0.0], [1.0, 0.0]]), centre)  # one on it
 
 
-def _view(X: np.ndarray, own: np.ndarray, position, known=None) -> SimpleNamespace:
+def _view(X: np.ndarray, own: np.ndarray, position, known=None, seen=None) -> SimpleNamespace:
     return SimpleNamespace(
         id=2, settings=Settings(confirm="measured"), X=X, y=bump(X), own=own,
-        position=np.asarray(position), known=known or {},
+        position=np.asarray(position), known=known or {}, seen=X if seen is None else seen,
     )  # fmt: skip
 
 
@@ -87,12 +87,16 @@ def test_a_robot_declares_a_measured_peak_and_not_a_slope_it_climbed() -> None:
     assert asyncio.run(MeasuredSources(_view(around, around, (5.1, 5.0), known)).detect(0)) is None
 
 
-def test_a_peers_claim_stands_unless_the_robots_data_contradicts_it() -> None:
+def test_a_peers_claim_stands_where_a_robot_was_unless_the_data_contradicts_it() -> None:
+    """Backed: a measured peak, and a place on a peer's path this robot has no data of.
+    Refused: a place measured low, and one no robot ever reported being at (a flood of
+    such claims would otherwise mark the whole map as found)."""
     X = np.vstack([ring((5.1, 5.0), 0.3), ring((1.0, 1.0), 0.3)])  # measured low at (1, 1)
-    sources = MeasuredSources(_view(X, X, (5.0, 5.0)))
-    claims = [5, 6, 7], [(5.0, 5.0), (1.0, 1.0), (9.0, 9.0)]
+    seen = np.vstack([X, [[7.0, 7.0]]])  # a peer passed (7, 7); this robot has no data there
+    sources = MeasuredSources(_view(X, X, (5.0, 5.0), seen=seen))
+    claims = [5, 6, 7, 8], [(5.0, 5.0), (1.0, 1.0), (7.1, 7.0), (9.0, 9.0)]
     backed = asyncio.run(sources.confirm(0, *claims))
-    assert backed == {"ids": [5, 7], "positions": [(5.0, 5.0), (9.0, 9.0)]}
+    assert backed == {"ids": [5, 7], "positions": [(5.0, 5.0), (7.1, 7.0)]}
 
 
 def test_a_swarm_finds_every_source_without_asking_the_field_where_one_is(monkeypatch) -> None:
