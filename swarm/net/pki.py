@@ -1,9 +1,10 @@
 """Certificates of a run: one CA and one Ed25519 key and certificate per identity.
 
 Every process of a secure run holds one identity, written in its certificate's
-common name: ``robot-<i>``, ``field`` or ``supervisor`` (the recorder and any
-other observer).  Zenoh's mutual TLS admits only peers whose certificate the
-run's CA signed, and its access control (swarm.net.zsecurity) grants each common
+common name: ``robot-<i>``, ``field``, ``supervisor`` (the recorder and any
+other observer) or ``router-<name>`` (a ``dias-router``, which forwards for
+the others).  Zenoh's mutual TLS admits only peers whose certificate the run's
+CA signed, and its access control (swarm.net.zsecurity) grants each common
 name what that identity may do.  A certificates folder holds::
 
     ca.pem                 the CA certificate (public; every process needs it)
@@ -33,7 +34,10 @@ from swarm.cliutil import write_new
 FIELD_IDENTITY = "field"
 SUPERVISOR_IDENTITY = "supervisor"
 CA_NAME = "ca"
-_IDENTITY = re.compile(r"^(robot-(0|[1-9][0-9]{0,3})|field|supervisor)$")
+ROUTER_PREFIX = "router-"
+_IDENTITY = re.compile(
+    r"^(robot-(0|[1-9][0-9]{0,3})|field|supervisor|router-[a-z0-9][a-z0-9-]{0,31})$"
+)
 
 
 class CertificateError(ValueError):
@@ -47,9 +51,14 @@ def robot_identity(robot_id: int) -> str:
 def check_identity(name: str) -> str:
     if not _IDENTITY.match(name):
         raise CertificateError(
-            f"identity {name!r} must be robot-<i>, {FIELD_IDENTITY} or {SUPERVISOR_IDENTITY}"
+            f"identity {name!r:.80} must be robot-<i>, {FIELD_IDENTITY}, {SUPERVISOR_IDENTITY} "
+            f"or {ROUTER_PREFIX}<name> (lower-case letters, digits and -)"
         )
     return name
+
+
+def router_identity(name: str) -> str:
+    return check_identity(f"{ROUTER_PREFIX}{name}")
 
 
 def run_identities(n_robots: int) -> list[str]:

@@ -15,6 +15,9 @@ field             puts and queryables under ``field/**``, their replies,
                   the token ``alive/field``
 supervisor        subscriptions to everything, the query ``field/info``;
                   it publishes nothing
+router-<name>     anything under the run's prefix: a router forwards what
+                  the others send, and applies these same rules to each of
+                  them where they connect to it (trusted, as the CA is)
 ================  ===========================================================
 
 What a peer may be sent (egress rules, for confidentiality): robots receive
@@ -82,7 +85,28 @@ def _supervisor_rules(p: str) -> tuple[list, list]:
     return ingress, egress
 
 
+ALL_MESSAGES = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "declare_queryable",
+    "query",
+    "reply",
+    "liveliness_token",
+    *LIVELINESS_WATCH,
+]
+
+
+def _router_rules(p: str) -> tuple[list, list]:
+    """Everything of the run both ways: what a router passes on was checked, as its
+    sender's, where the sender connected (every router loads these rules too)."""
+    grant = [(ALL_MESSAGES, [f"{p}/**"])]
+    return grant, list(grant)
+
+
 def _rules_of(p: str, identity: str) -> tuple[list, list]:
+    if identity.startswith(pki.ROUTER_PREFIX):
+        return _router_rules(p)
     if identity == pki.FIELD_IDENTITY:
         return _field_rules(p)
     if identity == pki.SUPERVISOR_IDENTITY:
