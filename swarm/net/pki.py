@@ -13,7 +13,9 @@ name what that identity may do.  A certificates folder holds::
     <identity>.key         its private key (only the process holding that identity needs it)
 
 The folder's certificates are also the run's roster: the access rules are made
-for exactly the identities that have a certificate there.
+for exactly the identities that have a certificate there.  ``write_bundles``
+cuts the folder into one bundle per host: the CA certificate and the whole
+roster, and the keys of that host's identities only.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from __future__ import annotations
 import datetime
 import ipaddress
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from pathlib import Path
 
 from cryptography import x509
@@ -183,10 +185,12 @@ def make_run(
     n_robots: int,
     hosts: Sequence[str] = ("127.0.0.1", "localhost"),
     days: float = 7.0,
+    routers: Sequence[str] = (),
 ) -> list[str]:
-    """A fresh CA and a certificate for every identity of a run; returns the identities."""
+    """A fresh CA and a certificate for every identity of a run, and for a router-<name> per
+    one of ``routers``; returns the identities."""
+    names = run_identities(n_robots) + [router_identity(r) for r in dict.fromkeys(routers)]
     make_ca(folder, days)
-    names = run_identities(n_robots)
     for name in names:
         issue(folder, name, hosts, days)
     return names
@@ -211,3 +215,71 @@ def own_files(folder: Path, identity: str) -> tuple[Path, Path, Path]:
     if missing:
         raise CertificateError(f"{folder}: missing {', '.join(missing)} for identity {identity}")
     return paths
+
+
+def validity(cert: Path) -> tuple[datetime.datetime, datetime.datetime]:
+    """(not valid before, not valid after) of the certificate at ``cert``, in UTC."""
+    try:
+        c = x509.load_pem_x509_certificate(cert.read_bytes())
+    except (OSError, ValueError) as e:
+        raise CertificateError(f"{cert}: no readable certificate ({e})") from None
+    return c.not_valid_before_utc, c.not_valid_after_utc
+
+
+_BUNDLE_HOST = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
+
+
+def check_bundles(
+    hosts: Mapping[str, Sequence[str]], identities: Collection[str], out: Path
+) -> None:
+    """CertificateError unless every host is a safe folder name, new in ``out``, and holds one
+    or more of ``identities`` (those with a certificate and key), none given to two hosts (its
+    key would be on both, and either could act as it)."""
+    owner: dict[str, str] = {}
+    folders: dict[str, str] = {}
+    for host, names in hosts.items():
+        if not _BUNDLE_HOST.match(host):
+            raise CertificateError(
+                f"host {host!r:.80} must be 1-64 letters, digits, _ . or -, not starting with . "
+                "or -"
+            )
+        if host.casefold() in folders:  # one folder on a case-insensitive file system
+            raise CertificateError(
+                f"hosts {folders[host.casefold()]} and {host} differ only in case"
+            )
+        folders[host.casefold()] = host
+        if (out / host).exists() or (out / host).is_symlink():
+            raise CertificateError(f"{out / host} already exists (remove it, or bundle elsewhere)")
+        if not names:
+            raise CertificateError(f"host {host} has no identity")
+        for name in names:
+            check_identity(name)
+            if name not in identities:
+                raise CertificateError(f"{name} (for host {host}) has no certificate and key")
+            if name in owner:
+                raise CertificateError(f"{name} is given twice ({owner[name]} and {host})")
+            owner[name] = host
+
+
+def keyed(folder: Path) -> list[str]:
+    """The identities of ``folder``'s roster whose key is there too: those a bundle can hold."""
+    return [name for name in roster(folder) if (folder / f"{name}.key").is_file()]
+
+
+def write_bundles(folder: Path, out: Path, hosts: Mapping[str, Sequence[str]]) -> list[Path]:
+    """One folder ``out/<host>`` per host, to copy to that host as its ``--certs``: ca.pem and
+    every identity's certificate (the roster, from which each process makes everyone's access
+    rules), and the keys of only that host's identities (never ca.key).  Everything is
+    checked before anything is written; returns the folders."""
+    names = roster(folder)
+    check_bundles(hosts, keyed(folder), out)
+    made: list[Path] = []
+    for host, ids in hosts.items():
+        bundle = out / host
+        bundle.mkdir(mode=0o700, parents=True)  # fails on anything already there
+        for name in [CA_NAME, *names]:
+            write_new(bundle / f"{name}.pem", (folder / f"{name}.pem").read_bytes())
+        for name in ids:
+            write_new(bundle / f"{name}.key", (folder / f"{name}.key").read_bytes(), 0o600)
+        made.append(bundle)
+    return made
