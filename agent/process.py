@@ -43,12 +43,13 @@ from agent.rejoin import rejoin
 from agent.runinfo import RunInputs, finish_event, start_event
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from fieldsim.scenario import ScenarioError
-from swarm import transports
-from swarm.cliutil import RunFailed, number, run_tool
+from swarm import runfile, transports
+from swarm.cliutil import RunFailed, add_config_argument, expand, number, option_value, run_tool
 from swarm.link.transport import (
     FieldUnavailable,
     RobotSpec,
     SwarmIncomplete,
+    SwarmRunning,
     TransportSetupError,
 )
 
@@ -124,6 +125,7 @@ def build_parser(backend=None, body=None) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="this robot's id, 0..N-1")
+    add_config_argument(p, "the run, scenario, algorithm, swarm and this robot's network options")
     _add_part_arguments(p)
     add_scenario_arguments(p)
     add_run_arguments(p)
@@ -136,6 +138,14 @@ def build_parser(backend=None, body=None) -> argparse.ArgumentParser:
         default=30.0,
         metavar="SECONDS",
         help="how long to wait for every robot and the field to appear (default 30)",
+    )
+    g.add_argument(
+        "--min-robots",
+        type=int,
+        metavar="K",
+        help="after --start-timeout, go on with the robots there if at least K are (this one "
+        "included), without the others; one that comes later joins the running swarm as a "
+        "restarted robot does (default: wait for all, and fail without them)",
     )
     p.add_argument(
         "--period",
@@ -172,6 +182,8 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
     settings, params = make_settings(args, None)  # None: a robot does not see the truth
     policy = make_policy(args.policy, None, params)
     loss = make_loss(args, n)
+    if args.min_robots is not None and not 1 <= args.min_robots <= n:
+        raise UsageError(f"--min-robots must be in 1..{n}, the swarm's size: got {args.min_robots}")
     spec = RobotSpec(args.id, n, scenario.map, loss, join_timeout=args.start_timeout)
     transport = backend.open_transport(args, spec)
     if args.check:
@@ -186,17 +198,25 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
         async with transport:
             left = max(0.0, args.start_timeout - (time.monotonic() - joined))
             first, position = 0, scenario.robot_starts[args.id]
+            missing: frozenset[int] = frozenset()
             try:
-                if args.rejoin:
+                late = args.rejoin
+                if not late:
+                    log(f"waiting for {n} robots and the field of {transport.label}")
+                    try:
+                        missing = await _wait_for_swarm(transport, left, args.min_robots)
+                    except SwarmRunning:
+                        log("the swarm has started without this robot: joining it")
+                        late = True
+                    if missing:
+                        log(f"going on without robots {', '.join(map(str, sorted(missing)))}")
+                if late:
                     log(f"rejoining {transport.label}")
                     first, position = await rejoin(transport, args.id, settings.timeout, left)
                     log(
                         f"rejoined after iteration {first}, at ({position[0]:g}, "
                         f"{position[1]:g}): its first iteration back is {first + 1}"
                     )
-                else:
-                    log(f"waiting for {n} robots and the field of {transport.label}")
-                    await transport.wait_for_swarm(left)
             except SwarmIncomplete as e:
                 raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
             grid = Grid(scenario.map, settings.grid_size)
@@ -215,7 +235,7 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
                 policy_params=tunables(policy),
             )
             try:
-                iterations, wall = await _drive(brain, inputs, first, args.period)
+                iterations, wall = await _drive(brain, inputs, first, args.period, missing)
             finally:
                 await asyncio.to_thread(robot.close)
             st = transport.stats
@@ -236,11 +256,22 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
         raise RunFailed(str(e)) from None
 
 
-async def _drive(brain: Brain, inputs: RunInputs, first: int, period: float):
-    """Run ``brain`` to the end between its start and finish events; (iterations run to,
-    wall seconds)."""
+async def _wait_for_swarm(transport, timeout: float, min_robots: int | None) -> frozenset[int]:
+    """The robots the swarm goes on without (a transport that knows no ``min_robots`` is
+    asked as before: it waits for all)."""
+    if min_robots is None:
+        await transport.wait_for_swarm(timeout)
+        return frozenset()
+    return await transport.wait_for_swarm(timeout, min_robots)
+
+
+async def _drive(
+    brain: Brain, inputs: RunInputs, first: int, period: float, missing: frozenset[int]
+):
+    """Run ``brain`` to the end between its start and finish events (the start names the
+    robots it went on without); (iterations run to, wall seconds)."""
     transport = brain.transport
-    await transport.publish(start_event(brain.id, inputs))
+    await transport.publish(start_event(brain.id, inputs, missing))
     started = time.perf_counter()
     with threadpool_limits(limits=1):
         iterations = await brain.run(inputs.max_iters, first, period)
@@ -248,7 +279,20 @@ async def _drive(brain: Brain, inputs: RunInputs, first: int, period: float):
     return iterations, time.perf_counter() - started
 
 
+def _from_file(rf: runfile.RunFile, argv: list[str]) -> list[str]:
+    """--config: robot --id's part of the run file."""
+    text = option_value(argv, "--id")
+    if text is None or not text.isdigit():
+        raise runfile.RunFileError("with --config, --id N says which robot of the file this is")
+    return rf.for_agent(int(text))
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        argv = expand(sys.argv[1:] if argv is None else argv, _from_file)
+    except runfile.RunFileError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 2
     try:
         backend, chassis = choose_parts(argv)
     except SystemExit as e:  # an unknown --transport or --body (2)

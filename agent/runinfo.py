@@ -7,7 +7,7 @@ in-process runner writes the same messages, so both bodies record alike.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -102,8 +102,18 @@ def agreed_inputs(starts: Mapping[int, RunInputs]) -> RunInputs:
     return max(votes, key=lambda v: (len(v[1]), -v[1][0]))[0]
 
 
-def start_event(robot: int, inputs: RunInputs) -> Message:
-    return run_event(robot, "start", inputs.to_dict())
+def start_event(robot: int, inputs: RunInputs, missing: Iterable[int] = ()) -> Message:
+    """``missing``: the robots it went on without (dias-agent --min-robots)."""
+    return run_event(robot, "start", {**inputs.to_dict(), "missing": sorted(missing)})
+
+
+def missing_of(info: Mapping[str, Any], n_robots: int) -> list[int]:
+    """The ``missing`` list of an untrusted start event ([] if none); ValueError if bad."""
+    missing = info.get("missing", [])
+    ok = isinstance(missing, list) and len(missing) <= n_robots
+    if not ok or not all(type(r) is int and 0 <= r < n_robots for r in missing):
+        raise ValueError("start event: bad missing")
+    return sorted(set(missing))
 
 
 def finish_event(robot: int, iterations: int, stats: TransportStats) -> Message:

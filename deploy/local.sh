@@ -195,7 +195,7 @@ trap 'stop_all' EXIT
 
 # the field keeps its memory in a file, so a field restarted by hand with the same command
 # line carries the run on (the robots wait for it: dias-agent --field-wait)
-"$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" "${CERTS[@]}" --exit-when-done \
+"$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" "${CERTS[@]}" --grace 0 \
   --memory "$OUT/field-memory.json" \
   "${SCEN[@]}" "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
@@ -216,7 +216,7 @@ if [ -n "$ROS2_VIEW" ]; then
   RECORDER_EXTRA+=(--ros2-listen "$SCHEME/$ROS2_VIEW")
 fi
 "$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
-  --exit-when-done "${RECORDER_EXTRA[@]}" >&3 2>"$OUT/logs/recorder.log" &
+  --grace 0.5 "${RECORDER_EXTRA[@]}" >&3 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)
 exec 3>&-

@@ -146,10 +146,10 @@ reaches() { # NAME ADDR
 start_in() { local ns="$TAG-$1"; shift; exec ip netns exec "$ns" "$@"; }
 
 start_in field "$BIN/dias-fieldsim" --run "$RUN" --listen "$FIELD_EP" --zenoh-config "$ZCFG" \
-  --exit-when-done --memory "$OUT/field-memory.json" "${SCEN[@]}" 2>"$OUT/logs/field.log" &
+  --grace 0 --memory "$OUT/field-memory.json" "${SCEN[@]}" 2>"$OUT/logs/field.log" &
 PIDS+=($!)
 start_in rec "$BIN/dias-recorder" --run "$RUN" --listen "tcp/$(addr 1):7447" \
-  --connect "$FIELD_EP" --zenoh-config "$ZCFG" --out "$OUT/run.mcap" --exit-when-done \
+  --connect "$FIELD_EP" --zenoh-config "$ZCFG" --out "$OUT/run.mcap" --grace 0.5 \
   >"$OUT/logs/recorder.out" 2>"$OUT/logs/recorder.log" &
 RECORDER=$!
 PIDS+=($RECORDER)

@@ -34,7 +34,14 @@ from dias.view.live import LiveView, ViewError, add_view_argument, open_view
 from dias.view.stream import Sink, Stream, recording_sink
 from fieldsim import Scenario, ScenarioError
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
-from swarm.cliutil import RunFailed, make_out_dir, number, run_tool, runs_dir
+from swarm.cliutil import (
+    RunFailed,
+    add_config_argument,
+    make_out_dir,
+    number,
+    run_tool,
+    runs_dir,
+)
 from swarm.link.loss import LossModel
 from swarm.wire import keys
 from swarm.wire.messages import SOURCES, Message
@@ -71,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=lambda: EPILOG.replace("{settings}", setting_names()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    add_config_argument(p, "the scenario and the algorithm")
     add_scenario_arguments(p)
     add_run_arguments(p)
     add_loss_arguments(p)
@@ -285,6 +293,10 @@ def summary(result: dict, scenario: Scenario, written: list[Path]) -> str:
             f"robot {x['robot']} after iteration {x['at']}" for x in result["robots_lost"]
         )
         line += f"; lost {lost}"
+    for x in result.get("robots_missing", []):
+        at = x["joined_at"]
+        came = "never came" if at is None else f"joined after iteration {at}"
+        line += f"; robot {x['robot']} missing at the start, {came}"
     for x in result["robots_rejoined"]:
         line += (
             f"; robot {x['robot']} lost after iteration {x['lost_at']}, "
@@ -330,7 +342,9 @@ def sim_main(argv: list[str] | None = None) -> int:
                 recording.close()  # (a second close does nothing)
 
     bad_input = (ScenarioError, ViewError, PolicyError)
-    return run_tool(PROG, build_parser(), argv, body, bad_input=bad_input)
+    return run_tool(
+        PROG, build_parser(), argv, body, bad_input=bad_input, config=lambda rf, _: rf.for_sim()
+    )
 
 
 if __name__ == "__main__":

@@ -98,6 +98,7 @@ class RunLog:
         self.traffic: dict[int, dict[str, int]] = {}  # robot -> its transport's counters
         self.consensus = ConsensusLog()
         self.joins: set[tuple[int, int]] = set()  # (robot, iteration it rejoined at)
+        self.missing: set[int] = set()  # robots the swarm started without (--min-robots)
         self.by_position = by_position
         self.declarations: dict[int, bool] = {}  # declared id -> whether it is near a source
 
@@ -188,11 +189,16 @@ class RunLog:
             "robots_lost": [
                 {"robot": r, "at": len(trajectories[r]) - 1}
                 for r in robots
-                if r not in self.traffic
+                if r not in self.traffic and not (r in self.missing and len(trajectories[r]) == 1)
             ],
             "robots_rejoined": [
                 {"robot": r, "lost_at": self._last_seen(r, at), "at": at}
                 for r, at in sorted(self.joins)
+                if r not in self.missing
+            ],
+            "robots_missing": [
+                {"robot": r, "joined_at": min((a for j, a in self.joins if j == r), default=None)}
+                for r in sorted(self.missing)
             ],
             "timing": {"decision_ms": decision_ms},
             **(

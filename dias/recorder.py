@@ -34,9 +34,10 @@ from dias.progress import SceneProgress
 from dias.view import ros2 as ros2_view
 from dias.view.live import ViewError, add_view_argument, open_view
 from dias.view.stream import Observer, Sink, Stream, recording_sink
-from swarm.cliutil import OneLineParser, UsageError, number, run_tool
+from swarm.cliutil import OneLineParser, UsageError, add_config_argument, number, run_tool
 from swarm.link.transport import TransportStats
 from swarm.net import pki, zsession
+from swarm.net.lifetime import RunEnd, add_lifetime_arguments
 from swarm.wire import keys
 from swarm.wire.messages import MAX_MESSAGE_BYTES, RUN
 
@@ -135,26 +136,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog=PROG,
         description="Record every message of a Zenoh run (dias/<run>/**) and its liveliness "
-        "tokens to an MCAP file, until SIGINT/SIGTERM (or the robots are gone, with "
-        "--exit-when-done). Prints one summary line on stdout.",
+        "tokens to an MCAP file, until the robots are gone (--grace) or SIGINT/SIGTERM. "
+        "Prints one summary line on stdout.",
     )
+    add_config_argument(p, "the run, the output and the recorder's network options")
     zsession.add_zenoh_arguments(p)
     p.add_argument(
         "--out", type=Path, metavar="FILE", help="the MCAP file to write (default <run>.mcap)"
     )
-    p.add_argument(
-        "--exit-when-done",
-        action="store_true",
-        help="stop by itself once a robot has been seen and every robot's token is gone",
-    )
-    p.add_argument(
-        "--linger",
-        type=number(0),
-        default=0.5,
-        metavar="S",
-        help="with --exit-when-done, keep recording S seconds after the last robot left, "
-        "for its last messages (default 0.5)",
-    )
+    add_lifetime_arguments(p, "finish the file and exit")
     p.add_argument(
         "--quiet",
         action="store_true",
@@ -204,23 +194,18 @@ class Recorder:
         *,
         sinks: Sequence[Sink] = (),
         observers: Sequence[Observer] = (),
-        exit_when_done: bool = False,
-        linger: float = 0.5,
+        end: RunEnd | None = None,
         note: Callable[[str], None] = lambda _: None,
     ) -> None:
         self.log = log
         self.stop = stop
-        self.exit_when_done = exit_when_done
-        self.linger = linger
+        self.end = end or RunEnd(stop, 0.0, stay=True)
         self.note = note
-        self.robots: set[int] = set()
-        self.seen_robot = False
         self.error: OSError | None = None
         self.dropped = TransportStats()  # what a flood made it drop unread
         self.clock = LogClock()
         self.admission = admission
         self.stream = Stream(run, [recording_sink(log), *sinks], self.clock, list(observers))
-        self._done: asyncio.TimerHandle | None = None
 
     def _guarded(self, write: Callable[[], None]) -> None:
         if self.log.closed or self.error is not None:
@@ -248,19 +233,8 @@ class Recorder:
         who = keys.parse_alive(key)
         name = f"robot {who}" if isinstance(who, int) else who or key
         self.note(f"{name} {'up' if alive else 'gone'}")
-        if not isinstance(who, int):
-            return
-        if alive:
-            self.robots.add(who)
-            self.seen_robot = True
-            if self._done is not None:
-                self._done.cancel()
-                self._done = None
-        else:
-            self.robots.discard(who)
-            if self.exit_when_done and self.seen_robot and not self.robots and self._done is None:
-                loop = asyncio.get_running_loop()
-                self._done = loop.call_later(self.linger, self.stop.set)
+        if isinstance(who, int):
+            self.end.robot(who, alive)
 
 
 def _check(args: argparse.Namespace) -> Path:
@@ -315,8 +289,7 @@ async def record(
         admission,
         sinks=[] if view is None else [view.sink],
         observers=[o for o in (progress, ros) if o is not None],
-        exit_when_done=args.exit_when_done,
-        linger=args.linger,
+        end=RunEnd(stop, args.grace, args.stay),
         note=note,
     )
     if view is not None:
@@ -386,7 +359,12 @@ def main(argv: list[str] | None = None) -> int:
         return status
 
     return run_tool(
-        PROG, build_parser(), argv, body, bad_input=(zsession.ZenohSetupError, ViewError)
+        PROG,
+        build_parser(),
+        argv,
+        body,
+        bad_input=(zsession.ZenohSetupError, ViewError),
+        config=lambda rf, _argv: rf.for_recorder(),
     )
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from agent.estimate.grid import Grid
-from agent.runinfo import RunInputs, agreed_inputs
+from agent.runinfo import RunInputs, agreed_inputs, missing_of
 from dias.cli import summary
 from dias.mcaplog import MSGPACK, McapError, stream_mcap
 from dias.metrics import RunLog
@@ -95,6 +95,7 @@ class Recording:
     skipped: Counter[str]  # reason -> messages not scored
     finished: frozenset[int]  # robots whose finish event was scored
     wall_s: float | None
+    missing: frozenset[int] = frozenset()  # robots the swarm started without
     notes: list[str] = field(default_factory=list)
 
 
@@ -113,6 +114,7 @@ def load_recording(path: Path) -> Recording:
     run: str | None = None
     scenario_ev: tuple[Scenario, int] | None = None
     starts: dict[int, RunInputs] = {}
+    missing: dict[int, list[int]] = {}  # robot -> those it went on without
     # two passes over the file, one message at a time: first the run's bookkeeping, then
     # the messages, so memory stays bounded by what is believed (a 1.68 GB flood of
     # duplicates once took 1.78 GB)
@@ -131,7 +133,8 @@ def load_recording(path: Path) -> Recording:
                 and run is not None
                 and keys.check_topic(run, topic, msg)
             ):
-                starts.setdefault(msg.sender, RunInputs.from_dict(info))
+                inputs = starts.setdefault(msg.sender, RunInputs.from_dict(info))
+                missing.setdefault(msg.sender, missing_of(info, inputs.n_robots))
         except (InvalidMessage, ScenarioError, KeyError, TypeError, ValueError):
             skipped["invalid"] += 1
     if scenario_ev is None or run is None:
@@ -181,6 +184,7 @@ def load_recording(path: Path) -> Recording:
     if seed != start.seed:
         notes.append(f"the field's seed is {seed}, the robots' {start.seed}; using the field's")
     return Recording(
+        missing=_went_without(missing, starts, start),
         scenario=scenario,
         inputs=dataclasses.replace(start, seed=seed),
         messages=messages,
@@ -190,6 +194,16 @@ def load_recording(path: Path) -> Recording:
         wall_s=wall_s,
         notes=notes,
     )
+
+
+def _went_without(
+    missing: dict[int, list[int]], starts: dict[int, RunInputs], agreed: RunInputs
+) -> frozenset[int]:
+    """The robots the swarm started without: named missing by more than half of the robots
+    that started with the agreed inputs (one robot's word cannot make another missing)."""
+    voters = [r for r in starts if starts[r] == agreed]
+    votes = Counter(m for r in voters for m in missing.get(r, []))
+    return frozenset(r for r, k in votes.items() if 2 * k > len(voters))
 
 
 def _decoded(
@@ -261,6 +275,7 @@ def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
     grid = Grid(rec.scenario.map, rec.inputs.settings.grid_size)
     measured = rec.inputs.settings.confirm == "measured"
     log = RunLog(rec.inputs.n_robots, grid, rec.scenario, by_position=measured)
+    log.missing = set(rec.missing)
     for msg in rec.messages:
         log(msg)
     result = assemble_result(log, rec.scenario, rec.inputs)

@@ -199,7 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="the robot's id")
     add_scenario_arguments(p)
-    add_zenoh_arguments(p, title="network (--listen: where the body connects; --run: whose field)")
+    add_zenoh_arguments(
+        p, title="network (--listen: where the body connects; --run: whose field)", mode=False
+    )
     net = p.add_argument_group("as a ROS 2 router")
     net.add_argument(
         "--field-timeout",

@@ -34,9 +34,10 @@ from fieldsim.cli_args import (
 )
 from fieldsim.scenario import Scenario, ScenarioError, fingerprint, load_json
 from fieldsim.service import MAX_LEAD, MAX_STEP, FieldService, scenario_event
-from swarm.cliutil import UsageError, one_line, run_tool, write_new
+from swarm.cliutil import UsageError, add_config_argument, one_line, run_tool, write_new
 from swarm.net import pki
 from swarm.net.gate import Gate, gated
+from swarm.net.lifetime import RunEnd, add_lifetime_arguments
 from swarm.net.zsession import (
     ENCODING,
     ZenohSetupError,
@@ -63,9 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog=PROG,
         description="Serve one scenario's field to the robots of a run over Zenoh: noisy "
-        "measurements, source detection and the end-of-run status. Runs until SIGINT/SIGTERM, "
-        "or with --exit-when-done until every robot that joined has left.",
+        "measurements, source detection and the end-of-run status. Runs until the robots have "
+        "gone (--grace) or SIGINT/SIGTERM.",
     )
+    add_config_argument(p, "the run, scenario and the field's network options")
     add_scenario_arguments(p)
     p.add_argument(
         "--found-radius",
@@ -101,11 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
         "robots wait for it (dias-agent --field-wait)",
     )
     add_zenoh_arguments(p)
-    p.add_argument(
-        "--exit-when-done",
-        action="store_true",
-        help="exit once at least one robot has joined and all robots have left",
-    )
+    add_lifetime_arguments(p, "exit")
     p.add_argument("--quiet", action="store_true", help="no log lines on stderr")
     return p
 
@@ -327,7 +325,7 @@ async def _serve(
     warn_if_insecure(args, pki.FIELD_IDENTITY)
     server = FieldServer(session, args.run, service, memory)
     seen: set[int] = set()
-    alive: set[int] = set()
+    end = RunEnd(stop, args.grace, args.stay)
 
     def on_robot(key: str, put: bool) -> None:
         who = keys.parse_alive(key)
@@ -336,12 +334,8 @@ async def _serve(
         server.joined(who, put)
         if put:
             seen.add(who)
-            alive.add(who)
             server.publish_scenario()
-        else:
-            alive.discard(who)
-        if args.exit_when_done and seen and not alive:
-            stop.set()
+        end.robot(who, put)
 
     try:
         server.start()
@@ -384,6 +378,7 @@ def main(argv: list[str] | None = None) -> int:
         argv,
         lambda args: asyncio.run(serve(args)),
         bad_input=(ScenarioError, ZenohSetupError, ValueError),
+        config=lambda rf, _argv: rf.for_field(),
     )
 
 

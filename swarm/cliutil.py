@@ -6,10 +6,12 @@ import argparse
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any, NoReturn
+
+from swarm import runfile
 
 
 class UsageError(Exception):
@@ -81,15 +83,24 @@ def run_tool(
     *,
     bad_input: tuple[type[BaseException], ...] = (),
     failures: tuple[type[BaseException], ...] = (),
+    config: Callable[[Any, list[str]], list[str]] | None = None,
 ) -> int:
     """Parse, run ``body`` and map what it raises onto the tools' exit statuses.
 
-    ``body`` returns an exit status, or a summary line to print (status 0).
+    ``body`` returns an exit status, or a summary line to print (status 0).  With
+    ``config`` (what a command takes from a run file: ``RunFile.for_agent`` and the like),
+    ``--config FILE`` is expanded first (swarm.runfile.expand).
     Bad input (``UsageError`` and ``bad_input``) is status 2, a failed run
     (``RunFailed`` and ``failures``) 1, Ctrl-C 130; each with one line on stderr, no
     traceback.
     """
     try:
+        if config is not None:
+            try:
+                argv = expand(sys.argv[1:] if argv is None else argv, config)
+            except runfile.RunFileError as e:
+                print(f"{prog}: error: {e}", file=sys.stderr)
+                return 2
         try:
             args = parser.parse_args(argv)
         except SystemExit as e:  # --help (0) or a usage error (2)
@@ -109,6 +120,16 @@ def run_tool(
         print(out)
         return 0
     return out
+
+
+def add_config_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """--config FILE, for --help (run_tool's ``config`` reads it before parsing)."""
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        help=f"a run file (TOML, docs/runtime.md): {what} come from it; any option given "
+        "on the command line overrides the file's",
+    )
 
 
 PROJECT_FILES = ("pyproject.toml", "setup.py", "setup.cfg", "__init__.py")
@@ -150,3 +171,75 @@ def write_new(path: Path, data: bytes, mode: int = 0o644) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+# -- --config: a run file's options before the user's (swarm.runfile) ------------------
+def merge(file_tokens: Sequence[str], argv: Sequence[str]) -> list[str]:
+    """The file's tokens, less those of every flag ``argv`` gives (and of its choice group,
+    runfile.EXCLUSIVE), then ``argv``: a flag given overrides the file.  ``-p`` adds to the
+    file's instead: assignments apply in order, so the user's come last and win."""
+    given = {
+        runfile.ALIASES.get(t.split("=", 1)[0], t.split("=", 1)[0])
+        for t in argv
+        if t.startswith("-")
+    }
+    for group in runfile.EXCLUSIVE:
+        if given & group - {"--trial"}:
+            given |= group
+    given.discard("--param")
+    out: list[str] = []
+    i = 0
+    while i < len(file_tokens):
+        flag = runfile.ALIASES.get(file_tokens[i], file_tokens[i])
+        has_value = i + 1 < len(file_tokens) and not file_tokens[i + 1].startswith("--")
+        width = 2 if has_value else 1
+        if flag not in given:
+            out += file_tokens[i : i + width]
+        i += width
+    return out + list(argv)
+
+
+def expand(argv: Sequence[str], tokens) -> list[str]:
+    """``argv`` with its ``--config FILE`` replaced by what ``tokens(run_file, argv)`` takes
+    from the file (:func:`merge`: flags given win); ``argv`` as it is without --config."""
+    path = config_path(argv)
+    if path is None:
+        return list(argv)
+    rest = strip_config(argv)
+    return merge(tokens(runfile.load(path), rest), rest)
+
+
+def config_path(argv: Sequence[str]) -> str | None:
+    """The value of ``--config`` in ``argv`` (``--config F`` or ``--config=F``), or None."""
+    for i, t in enumerate(argv):
+        if t == "--config":
+            if i + 1 >= len(argv):
+                raise runfile.RunFileError("--config needs a file")
+            return argv[i + 1]
+        if t.startswith("--config="):
+            return t.split("=", 1)[1]
+    return None
+
+
+def strip_config(argv: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    skip = False
+    for t in argv:
+        if skip:
+            skip = False
+        elif t == "--config":
+            skip = True
+        elif not t.startswith("--config="):
+            out.append(t)
+    return out
+
+
+def option_value(argv: Sequence[str], flag: str) -> str | None:
+    """The last value of ``flag`` in ``argv`` (before a command is parsed: --id, --name)."""
+    value = None
+    for i, t in enumerate(argv):
+        if t == flag and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif t.startswith(flag + "="):
+            value = t.split("=", 1)[1]
+    return value

@@ -104,8 +104,8 @@ class FaultyTransport(base.ZenohTransport):
         self._write_report()
         await super().__aexit__(*exc)
 
-    async def wait_for_swarm(self, timeout: float) -> None:
-        await super().wait_for_swarm(timeout)
+    async def wait_for_swarm(self, timeout: float, min_robots: int | None = None):
+        missing = await super().wait_for_swarm(timeout, min_robots)
         if "vanish" in self.faults:
             self._note("vanished")
             self._write_report()
@@ -122,6 +122,7 @@ class FaultyTransport(base.ZenohTransport):
             for _ in range(400):
                 self.session.put(key, bytes(4 * 2**20 - 2**10))
             self._note("puts", 400)
+        return missing
 
     def _id_in_use(self) -> bool:
         if "copied-key" not in self.faults:

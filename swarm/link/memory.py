@@ -168,7 +168,7 @@ class MemoryTransport(Endpoint):
     async def __aexit__(self, *exc_info: object) -> None:
         return None
 
-    async def wait_for_swarm(self, timeout: float) -> None:
+    async def wait_for_swarm(self, timeout: float, min_robots: int | None = None) -> frozenset[int]:
         """At once: nobody joins a memory bus later, so whoever is missing stays missing."""
         missing = set(range(self.n_robots)) - self.alive()
         if missing or self.bus.field_handler is None:
@@ -176,3 +176,4 @@ class MemoryTransport(Endpoint):
                 f"robot {self.robot_id}: {missing_parts(missing, self.bus.field_handler is None)}"
                 f" of {self.label} will never be there"
             )
+        return frozenset()

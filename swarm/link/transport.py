@@ -82,6 +82,12 @@ class SwarmIncomplete(RuntimeError):
     """:meth:`Transport.wait_for_swarm` gave up; the message names who is missing."""
 
 
+class SwarmRunning(RuntimeError):
+    """:meth:`Transport.wait_for_swarm`: the swarm has already started without this robot
+    (it came after ``min_robots`` went on without it): it joins as a restarted robot does
+    (agent.rejoin)."""
+
+
 def missing_parts(missing_robots: Iterable[int], field_missing: bool) -> str:
     """Who is missing, in words: ``"robots 1, 2 and the field"``."""
     ids = sorted(missing_robots)
@@ -113,9 +119,13 @@ class Transport(Protocol):
         """Leave: undeclare everything (after letting the last messages leave on success)."""
         ...
 
-    async def wait_for_swarm(self, timeout: float) -> None:
-        """Until every robot and the field are alive; :class:`SwarmIncomplete` after
-        ``timeout`` seconds, its one-line message naming who is missing."""
+    async def wait_for_swarm(self, timeout: float, min_robots: int | None = None) -> frozenset[int]:
+        """Until every robot and the field are alive; returns the robots it goes on without.
+
+        After ``timeout`` seconds: with at least ``min_robots`` robots (ourselves included)
+        and the field there, go on without the others (they are :meth:`lost` until they
+        join), else :class:`SwarmIncomplete`, its one-line message naming who is missing.
+        :class:`SwarmRunning` if the swarm already went on without us."""
         ...
 
     async def publish(self, msg: Message) -> None:

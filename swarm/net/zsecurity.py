@@ -43,7 +43,7 @@ LIVELINESS_WATCH = ("declare_liveliness_subscriber", "liveliness_query")
 def _robot_rules(p: str, i: int) -> tuple[list, list]:
     ingress = [
         (["put"], [f"{p}/robot/{i}/**"]),
-        (["liveliness_token"], [f"{p}/alive/{i}"]),
+        (["liveliness_token"], [f"{p}/alive/{i}", f"{p}/alive/{i}/short"]),
         (["declare_subscriber"], [f"{p}/robot/**"]),
         (list(LIVELINESS_WATCH), [f"{p}/alive/**"]),
         (["query"], [f"{p}/field/{kind}/{i}" for kind in keys.FIELD_REQUESTS]),

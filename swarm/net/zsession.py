@@ -34,6 +34,11 @@ MAX_PENDING_BYTES = 32 * 2**20
 """Bytes handed from Zenoh's threads to the event loop and not yet read; more is dropped."""
 
 
+CLIENT_WAIT_S = 30.0
+"""How long a client (--mode client) waits at the start for a router to connect to (Zenoh
+retries meanwhile); a router started a little later, say on another host, is no error."""
+
+
 class ZenohSetupError(TransportSetupError):
     """The Zenoh configuration is invalid or the session could not be opened."""
 
@@ -78,6 +83,8 @@ def make_config(
             cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
         if connect:
             cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        if mode == "client":  # a client cannot open without its router: wait for it to come
+            cfg.insert_json5("connect/timeout_ms", str(int(CLIENT_WAIT_S * 1000)))
     except Exception as e:  # zenoh raises ZError and others for bad files or endpoints
         raise ZenohSetupError(f"invalid Zenoh configuration: {one_line(e)}") from None
     if certs is not None:
@@ -186,9 +193,25 @@ def alive_to_loop(loop: asyncio.AbstractEventLoop, handle: Callable[[str, bool],
     return callback
 
 
-def add_zenoh_arguments(p, *, default_run: str | None = None, title: str = "network") -> None:
-    """--run, --listen, --connect and --zenoh-config, the same for every process."""
+MODES = ("peer", "client")
+"""--mode: a peer (reaches the others itself) or a client of a router (dias-router)."""
+
+
+def add_zenoh_arguments(
+    p, *, default_run: str | None = None, title: str = "network", mode: bool = True
+) -> None:
+    """--run, --listen, --connect, --certs, --zenoh-config and (unless the command has a
+    --mode of its own) --mode, the same for every process."""
     g = p.add_argument_group(title)
+    if mode:
+        g.add_argument(
+            "--mode",
+            choices=MODES,
+            default="peer",
+            help="peer: reach the others directly (one --connect seed, then gossip finds "
+            "them); client: talk only through the router(s) given with --connect "
+            "(dias-router), for robots that cannot reach each other (default peer)",
+        )
     g.add_argument(
         "--run",
         default=default_run,
@@ -230,7 +253,8 @@ def add_zenoh_arguments(p, *, default_run: str | None = None, title: str = "netw
 
 def config_from_args(args, identity: str, **kwargs: Any) -> zenoh.Config:
     """The session config of a process holding ``identity``, from add_zenoh_arguments'
-    (``kwargs``: make_config's ``ros`` and ``mode``)."""
+    (``kwargs``: make_config's ``ros`` and ``mode``; the mode is --mode's by default)."""
+    kwargs.setdefault("mode", getattr(args, "mode", "peer"))
     return make_config(
         args.listen,
         args.connect,

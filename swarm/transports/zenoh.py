@@ -20,8 +20,7 @@ the memory bus; what differs is only how bytes travel:
   checks that no live process holds our id, and only then declares our
   liveliness token; leaving undeclares everything and closes the session.
 
-As a backend module (swarm.transports) it offers :func:`add_arguments` (--run,
---listen, --connect, --zenoh-config) and :func:`open_transport`.
+As a backend module (swarm.transports): :func:`add_arguments`, :func:`open_transport`.
 """
 
 from __future__ import annotations
@@ -42,6 +41,7 @@ from swarm.link.transport import (
     RobotIdTaken,
     RobotSpec,
     SwarmIncomplete,
+    SwarmRunning,
     missing_parts,
 )
 from swarm.net import pki
@@ -69,23 +69,20 @@ from swarm.wire.messages import (
 )
 
 SETTLE_S = 0.2
-"""Pause after the whole swarm is seen (for the peers' subscriptions to settle everywhere)
-and before leaving after a run (for the last puts to leave before the session closes)."""
-FIELD_WAIT_S = 30.0
-"""How long a robot waits, by default, for a field that went away to come back."""
+"""Pause after the whole swarm is seen (for its subscriptions to settle) and before leaving
+(for the last puts to go)."""
+FIELD_WAIT_S = 30.0  # how long a robot waits, by default, for a field gone to come back
 FIELD_GONE_S = 0.5
-"""After an unanswered request, how long to wait for the field's token to go, which tells a
-field that died (wait for it) from one that did not answer (give up)."""
+"""After an unanswered request, how long to wait for the field's token to go: a field that
+died (wait for it) or one that did not answer (give up)."""
 
 
 class ZenohTransport(Endpoint):
     """Robot ``robot_id`` of run ``run``; ``async with`` opens the session and joins.
-
     ``join_timeout`` bounds how long joining waits to be connected (the field seen) before
     checking that no live process holds our id.  With ``exclusive_id`` off (a secure run,
     where only a copy of our key can hold it), such a process is warned about, not obeyed:
-    a second session under our identity cannot keep us out.
-    """
+    a second session under our identity cannot keep us out."""
 
     def __init__(
         self,
@@ -114,6 +111,7 @@ class ZenohTransport(Endpoint):
         self.id_taken = False  # another process holds our token
         self._declared: list = []
         self._token: zenoh.LivelinessToken | None = None
+        self._short: zenoh.LivelinessToken | None = None  # we went on without some robots
         # Off by default: measured on loopback TCP, Zenoh drops best-effort messages when
         # the machine is loaded, which would make a run depend on the machine's load.
         self.best_effort_gossip = best_effort_gossip
@@ -154,18 +152,38 @@ class ZenohTransport(Endpoint):
         finally:
             await self._leave()
 
-    async def wait_for_swarm(self, timeout: float) -> None:
-        """Until every robot 0..N-1 and the field hold liveliness tokens, then settle."""
+    async def wait_for_swarm(self, timeout: float, min_robots: int | None = None) -> frozenset[int]:
+        """Until every robot 0..N-1 and the field hold liveliness tokens, then settle.  With
+        ``min_robots``, after ``timeout`` go on with those there; our token ``alive/<id>/short``
+        tells one that comes later to join as a restarted robot (:class:`SwarmRunning`).
+        Robots whose timeouts end as a late one appears may disagree on whether it came in
+        time: one that started with it stops waiting for it at its join (one deadline)."""
         want = frozenset(range(self.n_robots))
+        missing: frozenset[int] = frozenset()
         if not await self._wait_for(lambda: self.alive() == want and self.field_alive, timeout):
-            raise SwarmIncomplete(
-                f"robot {self.robot_id}: gave up waiting for "
-                f"{missing_parts(want - self.alive(), not self.field_alive)} of run "
-                f"{self.run!r} (are they started, with the same --run, and is a --connect "
-                f"endpoint reachable?)"
+            missing = want - self.alive()
+            enough = min_robots is not None and len(want) - len(missing) >= min_robots
+            if not (enough and self.field_alive):
+                raise SwarmIncomplete(
+                    f"robot {self.robot_id}: gave up waiting for "
+                    f"{missing_parts(missing, not self.field_alive)} of run "
+                    f"{self.run!r} (are they started, with the same --run, and is a --connect "
+                    f"endpoint reachable?)"
+                )
+            for robot in missing:
+                self.lost(robot)
+            self._short = self.session.liveliness().declare_token(
+                keys.short_start(self.run, self.robot_id)
             )
+        elif min_robots is not None and await asyncio.to_thread(self._started_short):
+            raise SwarmRunning(f"robot {self.robot_id}: the swarm has started without it")
         self.running = True
         await asyncio.sleep(self.settle)  # let the peers' subscriptions settle everywhere
+        return missing
+
+    def _started_short(self) -> bool:  # a blocking query
+        short = self.session.liveliness().get(keys.short_starts(self.run), timeout=1.0)
+        return any(r.ok is not None for r in short)
 
     def _declare(self) -> None:
         """Declare the subscriptions (liveliness included); :meth:`_announce` adds the token.
@@ -208,10 +226,11 @@ class ZenohTransport(Endpoint):
 
     async def _leave(self) -> None:
         """Undeclare everything this transport declared, then close the session."""
-        if self._token is not None:
-            with contextlib.suppress(Exception):
-                self._token.undeclare()
-            self._token = None
+        for token in (self._short, self._token):
+            if token is not None:
+                with contextlib.suppress(Exception):
+                    token.undeclare()
+        self._token = self._short = None
         for entity in self._declared:
             with contextlib.suppress(Exception):
                 entity.undeclare()
@@ -251,9 +270,8 @@ class ZenohTransport(Endpoint):
         return frozenset(self._peers | {self.robot_id})
 
     async def publish(self, msg: Message) -> None:
-        """Put ``msg`` on its key, reliably; with ``best_effort_gossip`` the gossip goes
-        through a best-effort publisher instead, which takes a UDP link to a peer when there
-        is one (``transport/unicast/max_links`` 2, deploy/netns.sh) and may be lost there."""
+        """Put ``msg`` on its key, reliably; with ``best_effort_gossip`` the gossip goes best
+        effort, over a UDP link where there is one (deploy/netns.sh), and may be lost."""
         self._check_publish(msg)
         data = encode(msg, n_robots=self.n_robots)
         if msg.kind == CONSENSUS and self.best_effort_gossip:

@@ -141,6 +141,16 @@ def alive(run: str, who: int | str) -> str:
     return f"{prefix(run)}/alive/{who}"
 
 
+def short_start(run: str, who: int) -> str:
+    """Liveliness token of a robot that went on without some of the swarm (--min-robots):
+    a robot that comes later sees it and joins as a restarted one does."""
+    return f"{alive(run, who)}/short"
+
+
+def short_starts(run: str) -> str:
+    return f"{prefix(run)}/alive/*/short"
+
+
 def everything(run: str) -> str:
     return f"{prefix(run)}/**"
 

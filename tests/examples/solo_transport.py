@@ -41,8 +41,8 @@ class SoloTransport(Endpoint):
     async def __aexit__(self, *exc_info: object) -> None:
         return None
 
-    async def wait_for_swarm(self, timeout: float) -> None:
-        return None
+    async def wait_for_swarm(self, timeout: float, min_robots: int | None = None):
+        return frozenset()
 
     def alive(self) -> frozenset[int]:
         return frozenset({0})

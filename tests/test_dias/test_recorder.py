@@ -133,9 +133,9 @@ def test_records_puts_and_liveliness_in_order_and_stops_on_sigterm(tmp_path: Pat
     assert times == sorted(times)
 
 
-def test_exit_when_done_stops_after_the_last_robot_leaves(tmp_path: Path) -> None:
+def test_it_stops_by_itself_after_the_last_robot_leaves(tmp_path: Path) -> None:
     out = tmp_path / "done.mcap"
-    with _recorder(out, "--exit-when-done", "--linger", "0.2", "--quiet") as (proc, endpoint):
+    with _recorder(out, "--grace", "0.2", "--quiet") as (proc, endpoint):
         with _session(endpoint) as session:
             token = session.liveliness().declare_token(keys.alive(RUN, 0))
             field = session.liveliness().declare_token(keys.alive(RUN, "field"))
@@ -201,7 +201,7 @@ def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path
     "argv, says",
     [
         (["--run", "a/b"], "--run: run name"),
-        (["--run", "ok", "--linger", "-1"], "--linger"),
+        (["--run", "ok", "--grace", "-1"], "--grace"),
         (["--run", "ok", "--listen", "nonsense"], "invalid Zenoh configuration"),
         (["--run", "ok", "--zenoh-config", "missing.json5"], "invalid Zenoh configuration"),
         (["--run", "ok", "--out", "{tmp}"], "is a directory"),

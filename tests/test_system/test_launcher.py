@@ -127,7 +127,7 @@ def test_a_field_killed_and_restarted_is_waited_for_and_the_run_carries_on(tmp_p
     try:
         _, err = proc.communicate(timeout=180)
         assert proc.returncode == 0, err
-        assert field.wait(timeout=30) == 0  # --exit-when-done: it left with the robots
+        assert field.wait(timeout=30) == 0  # --grace 0: it left with the robots
     finally:
         if field.poll() is None:
             field.kill()

@@ -222,7 +222,8 @@ def test_third_party_client_watches_the_swarm(tmp_path) -> None:
             "1",
             "--listen",
             seed,
-            "--exit-when-done",
+            "--grace",
+            "0",
             "--quiet",
         ]
     )

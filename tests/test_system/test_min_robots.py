@@ -1,0 +1,115 @@
+"""A swarm that starts without a missing robot (--min-robots, in the run file): one that
+comes late joins the running swarm, one that died before the swarm formed is named missing
+in result.json, and the run is scored either way.  Real processes on loopback with mutual
+TLS, started from one run file as two hosts: dias-launch for one, the test for the other."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from procs import BIN, ENV
+
+from swarm.ports import free_ports
+
+pytestmark = [pytest.mark.processes]
+
+
+def _run_file(tmp: Path, run: str, late: int, period: float) -> Path:
+    """paper3 trial 0, robot ``late`` on a host of its own ("late"), the rest on "base"."""
+    certs = tmp / "certs"
+    subprocess.run([str(BIN / "dias-certs"), str(certs), "--robots", "3"], check=True,
+                   capture_output=True)  # fmt: skip
+    field, *robots = free_ports(4)
+    seed = f"tls/127.0.0.1:{field}"
+    entries = "".join(
+        f'[[robot]]\nid = {i}\nhost = "{"late" if i == late else "base"}"\n'
+        f'listen = ["tls/127.0.0.1:{port}"]\nconnect = ["{seed}"]\n'
+        for i, port in enumerate(robots)
+    )
+    text = f"""run = "{run}"
+out = "{tmp / "out"}"
+certs = "{certs}"
+[scenario]
+set = "paper3"
+trial = 0
+[swarm]
+start_timeout = 10
+min_robots = 2
+period = {period}
+grace = 1
+[field]
+host = "base"
+listen = ["{seed}"]
+[recorder]
+host = "base"
+connect = ["{seed}"]
+{entries}"""
+    path = tmp / "run.toml"
+    path.write_text(text)
+    return path
+
+
+def _launch_base(rf: Path) -> subprocess.Popen:
+    cmd = [str(BIN / "dias-launch"), str(rf), "--host", "base", "--quiet", "--no-figure"]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+
+
+def _robot(rf: Path, i: int, log: Path) -> subprocess.Popen:
+    with log.open("w") as err:
+        return subprocess.Popen(
+            [str(BIN / "dias-agent"), "--config", str(rf), "--id", str(i)], stderr=err, env=ENV
+        )
+
+
+def test_a_robot_held_back_40_s_joins_the_swarm_that_went_on_without_it(tmp_path: Path) -> None:
+    rf = _run_file(tmp_path, "late-start", late=2, period=0.5)
+    base = _launch_base(rf)
+    started = time.monotonic()
+    try:
+        time.sleep(40)
+        late = _robot(rf, 2, tmp_path / "robot-2.log")
+        assert late.wait(timeout=120) == 0, (tmp_path / "robot-2.log").read_text()
+        _, err = base.communicate(timeout=60)
+        assert base.returncode == 0, err
+    finally:
+        for p in (base,):
+            if p.poll() is None:
+                p.kill()
+    logs = tmp_path / "out" / "logs"
+    # the premise: robots 0 and 1 went on at their timeout, before robot 2 existed
+    for i in (0, 1):
+        assert "going on without robots 2" in (logs / f"robot-{i}.log").read_text()
+    assert time.monotonic() - started > 40
+    own = (tmp_path / "robot-2.log").read_text()
+    assert "the swarm has started without this robot" in own and "rejoined after" in own
+    result = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert result["all_found"]
+    [missing] = result["robots_missing"]
+    assert missing["robot"] == 2 and missing["joined_at"] >= 40  # 0.5 s a step, from 10 s
+    assert result["robots_lost"] == [] and result["robots_rejoined"] == []
+    assert len(result["trajectories"][2]) > 1  # it moved once it was in
+
+
+def test_a_robot_killed_before_the_swarm_forms_is_named_missing(tmp_path: Path) -> None:
+    rf = _run_file(tmp_path, "early-kill", late=1, period=0.0)
+    doomed = _robot(rf, 1, tmp_path / "robot-1.log")
+    time.sleep(2)  # it is up and waiting for the field, which is not there yet
+    assert doomed.poll() is None
+    doomed.send_signal(signal.SIGKILL)
+    assert doomed.wait(timeout=10) == -signal.SIGKILL  # the premise: it died, unformed
+    base = _launch_base(rf)
+    _, err = base.communicate(timeout=120)
+    assert base.returncode == 0, err
+    logs = tmp_path / "out" / "logs"
+    for i in (0, 2):
+        text = (logs / f"robot-{i}.log").read_text()
+        assert "going on without robots 1" in text and "finished after" in text
+    result = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert result["robots_missing"] == [{"robot": 1, "joined_at": None}]
+    assert result["robots_lost"] == []
+    assert {s["found_by"] for s in result["sources"]} <= {0, 2}
