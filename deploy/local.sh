@@ -1,17 +1,18 @@
 #!/usr/bin/env bash
 # Run a whole DIAS swarm on this machine over Zenoh on loopback: one field, one
-# recorder and one process per robot. Waits for the run to end, scores it from
-# the recording alone (dias-report), even when robots were lost (result.json
-# lists them under robots_lost), prints the result, and stops every process it
-# started, on success, failure or Ctrl-C.
+# recorder and one process per robot. It writes the run as a run file, OUT/run.toml,
+# and hands it to dias-launch, which starts everything, waits for the run to end,
+# scores it from the recording alone (dias-report), even when robots were lost
+# (result.json lists them under robots_lost), and stops every process it started, on
+# success, failure or Ctrl-C. `dias-launch OUT/run.toml` runs the same run again.
 #
 # Exit status: 0 the run was scored (result.json written; lost robots are listed)
 #              1 it could not be: every robot was lost, or the recording is
 #                incomplete (the recorder died)
 #              2 bad input (checked before anything starts)
 #              130/143 interrupted by SIGINT/SIGTERM  Every run gets a fresh CA and one
-# certificate per process (dias-certs), so the sessions use mutual TLS and the
-# access rules of docs/security.md; --insecure runs on plain TCP instead.
+# certificate per process, so the sessions use mutual TLS and the access rules of
+# docs/security.md; --insecure runs on plain TCP instead.
 set -uo pipefail
 
 usage() {
@@ -21,7 +22,8 @@ usage: deploy/local.sh [scenario options] [algorithm options] [--out DIR] [--run
 Starts dias-fieldsim, dias-recorder and N dias-agent processes on 127.0.0.1,
 waits for the run to finish, then writes DIR/result.json (the same schema as
 dias-sim), DIR/run.png, the recording DIR/run.mcap and each process's log in
-DIR/logs/.
+DIR/logs/. The run is written as a run file, DIR/run.toml, and started by
+dias-launch (dias-launch DIR/run.toml runs it again; docs/runtime.md).
 
 scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sources M
                          --robots N  --seed S
@@ -132,9 +134,9 @@ done
 ME=local.sh
 # shellcheck source=deploy/swarm-lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/swarm-lib.sh"
-find_bin dias-fieldsim dias-recorder dias-agent dias-report dias-certs
+find_bin dias-launch dias-fieldsim dias-recorder dias-agent dias-report
 if [ "$BODY" = ros2 ]; then
-  find_bin dias-fieldsim dias-recorder dias-agent dias-report dias-certs dias-ros2-robot
+  find_bin dias-launch dias-fieldsim dias-recorder dias-agent dias-report dias-ros2-robot
   AGENT_EXTRA+=(--ros-drive "$ROS_DRIVE")
   ROS_ROBOT+=(--kinematics "$ROS_DRIVE")
 else
@@ -143,106 +145,93 @@ fi
 
 N=$("$PY" -m fieldsim.cli_args "${SCEN[@]}") || exit 2
 for i in "${!ROBOT_EXTRA[@]}"; do [ "$i" -lt "$N" ] || die "--robot $i: the run has $N robots"; done
-# Every robot option is checked before anything starts: bad input is one line and exit 2.
-"$BIN/dias-agent" --id 0 --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
-  --start-timeout "$TIMEOUT" --check --quiet || exit 2
-for i in "${!ROBOT_EXTRA[@]}"; do
-  read -ra ONLY <<< "${ROBOT_EXTRA[$i]}"
-  "$BIN/dias-agent" --id "$i" --run "$RUN" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
-    "${ONLY[@]}" --start-timeout "$TIMEOUT" --check --quiet || exit 2
-done
+# The run name names the output folder: checked before it is made (dias-launch checks every
+# robot's options, with dias-agent --check, before it writes or starts anything).
+WHY=$("$PY" -c 'import sys
+from swarm.wire.keys import check_run_name
+try: check_run_name(sys.argv[1])
+except ValueError as e: print(e)' "$RUN") || exit 2
+[ -z "$WHY" ] || die "--run: $WHY"
 if [ "$BODY" = ros2 ]; then  # the simulated robots' options too
   "$BIN/dias-ros2-robot" --id 0 --run "$RUN" "${SCEN[@]}" "${ROS_ROBOT[@]}" --check --quiet || exit 2
 fi
-[ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
-[ -L "$OUT/logs" ] && die "$OUT/logs is a symbolic link: refusing to write the logs through it"
-mkdir -p "$OUT/logs" || die "cannot create $OUT"
-# What this run writes is new: old files (or links planted in their place) are removed, and
-# with noclobber every redirection below opens with O_EXCL, so it never follows a link.
-rm -f "$OUT/run.mcap" "$OUT/result.json" "$OUT/run.png" "$OUT/field-memory.json" \
-  "$OUT"/logs/*.log "$OUT/logs/recorder.out"
-set -o noclobber
-
-# A fresh CA and one certificate per process for this run only.
-SCHEME=tcp CERTS=()
 [ $SECURE = 0 ] && [ -n "$GIVEN_CERTS" ] && die "--certs and --insecure exclude each other"
 if [ -n "$PORT" ]; then
   case "$PORT" in *[!0-9]*|"") die "--port must be a port number, got '$PORT'" ;; esac
   [ "$PORT" -ge 1 ] && [ "$PORT" -le 65535 ] || die "--port must be in 1..65535, got $PORT"
 fi
-if [ -n "$GIVEN_CERTS" ]; then
-  [ -f "$GIVEN_CERTS/ca.pem" ] || die "--certs $GIVEN_CERTS: no ca.pem (make one with dias-certs)"
-  SCHEME=tls CERTS=(--certs "$GIVEN_CERTS")
-elif [ $SECURE = 1 ]; then
-  rm -rf "$OUT/certs"
-  "$BIN/dias-certs" "$OUT/certs" --robots "$N" >/dev/null || exit 2
-  SCHEME=tls CERTS=(--certs "$OUT/certs")
-else
-  echo "local.sh: warning: --insecure: plain TCP without certificates or access rules; anyone" \
-    "who can reach 127.0.0.1 can read and forge this run's messages, take a robot's id (so" \
-    "that robot refuses to start), ask the field anything and learn the scenario" >&2
-fi
+[ -z "$GIVEN_CERTS" ] || [ -f "$GIVEN_CERTS/ca.pem" ] || die "--certs $GIVEN_CERTS: no ca.pem (make one with dias-certs)"
+[ -n "$OUT" ] || OUT="$("$PY" -c 'from swarm.cliutil import runs_dir; print(runs_dir())')/$RUN"
+[ -L "$OUT/logs" ] && die "$OUT/logs is a symbolic link: refusing to write the logs through it"
+mkdir -p "$OUT" || die "cannot create $OUT"
+[ $SECURE = 0 ] && echo "local.sh: warning: --insecure: plain TCP without certificates or access rules; anyone" \
+  "who can reach 127.0.0.1 can read and forge this run's messages, take a robot's id (so" \
+  "that robot refuses to start), ask the field anything and learn the scenario" >&2
 
+# The run, as a run file (OUT/run.toml, to run it again: dias-launch OUT/run.toml), that
+# dias-launch starts: the field, the recorder, then one agent (and one ROS 2 robot) per robot.
+abs() { case "$1" in /*) printf '%s' "$1" ;; *) printf '%s/%s' "$PWD" "$1" ;; esac; }
+q() { local s=${1//\\/\\\\}; s=${s//\"/\\\"}; printf '"%s"' "$s"; }
+list() { local out="" a; for a in "$@"; do out+="${out:+, }$(q "$a")"; done; printf '[%s]' "$out"; }
+SCHEME=tcp; [ $SECURE = 1 ] && SCHEME=tls
 # 2N+1 free loopback ports: the field's, one per robot, then one per ROS 2 robot.
 read -r -a PORTS <<<"$("$PY" -m swarm.ports "$((2 * N + 1))")"
 [ -n "$PORT" ] && PORTS[0]=$PORT
 SEED_EP="$SCHEME/127.0.0.1:${PORTS[0]}"
-
-PIDS=()
-trap 'stop_all; exit 130' INT
-trap 'stop_all; exit 143' TERM
-trap 'stop_all' EXIT
-
-# the field keeps its memory in a file, so a field restarted by hand with the same command
-# line carries the run on (the robots wait for it: dias-agent --field-wait)
-"$BIN/dias-fieldsim" --run "$RUN" --listen "$SEED_EP" "${CERTS[@]}" --grace 0 \
-  --memory "$OUT/field-memory.json" \
-  "${SCEN[@]}" "${FIELD_EXTRA[@]}" 2>"$OUT/logs/field.log" &
-PIDS+=($!)
-# The recorder's progress (stdout): on a terminal a bar and the lines that matter; else those
-# lines, also kept in recorder.out; with --quiet only recorder.out.
-if [ $QUIET = 1 ]; then
-  exec 3>"$OUT/logs/recorder.out"
-elif [ -t 2 ]; then
-  exec 3>&2
-  RECORDER_EXTRA+=(--progress bar)
-else
-  exec 4>"$OUT/logs/recorder.out"  # opened here, with noclobber; tee only writes to it
-  exec 3> >(tee /dev/fd/4 >&2) 4>&-
-  RECORDER_EXTRA+=(--progress lines)
-fi
 if [ -n "$ROS2_VIEW" ]; then
   case "$ROS2_VIEW" in *:*) ;; *) ROS2_VIEW="127.0.0.1:$ROS2_VIEW" ;; esac
   RECORDER_EXTRA+=(--ros2-listen "$SCHEME/$ROS2_VIEW")
 fi
-"$BIN/dias-recorder" --run "$RUN" --connect "$SEED_EP" "${CERTS[@]}" --out "$OUT/run.mcap" \
-  --grace 0.5 "${RECORDER_EXTRA[@]}" >&3 2>"$OUT/logs/recorder.log" &
-RECORDER=$!
-PIDS+=($RECORDER)
-exec 3>&-
-say "run $RUN: field on $SEED_EP, $N robots, output in $OUT"
-await_recorder $VIEW
+RUNFILE="$OUT/run.toml"
+rm -f "$RUNFILE"
+set -o noclobber  # the file is made new (O_EXCL): never written through a planted link
+{
+  echo "# written by deploy/local.sh"
+  echo "run = $(q "$RUN")"
+  echo "out = $(q "$(abs "$OUT")")"
+  [ $SECURE = 0 ] && echo "insecure = true"
+  [ -n "$GIVEN_CERTS" ] && echo "certs = $(q "$(abs "$GIVEN_CERTS")")"
+  echo "[scenario]"
+  for ((k = 0; k < ${#SCEN[@]}; k += 2)); do
+    v="${SCEN[$((k + 1))]}"
+    case "${SCEN[$k]}" in
+      --scenario) echo "file = $(q "$(abs "$v")")" ;;
+      --random-sources) echo "random_sources = $(q "$v")" ;;
+      *) echo "${SCEN[$k]#--} = $(q "$v")" ;;
+    esac
+  done
+  echo "[swarm]"
+  echo "start_timeout = $(q "$TIMEOUT")"
+  echo "grace = 0.5"
+  echo "[field]"
+  echo "listen = $(list "$SEED_EP")"
+  echo "args = $(list "${FIELD_EXTRA[@]}")"
+  echo "[recorder]"
+  echo "connect = $(list "$SEED_EP")"
+  echo "args = $(list "${RECORDER_EXTRA[@]}")"
+  echo "[robots]"
+  echo "connect = $(list "$SEED_EP")"
+  echo "args = $(list "${ALGO[@]}" "${AGENT_EXTRA[@]}")"
+  for ((i = 0; i < N; i++)); do
+    read -ra ONLY <<< "${ROBOT_EXTRA[$i]:-}"
+    ROS=()
+    if [ "$BODY" = ros2 ]; then  # robot i's ROS 2 side, on a network of its own
+      ROS_EP="$SCHEME/127.0.0.1:${PORTS[$((N + i + 1))]}"
+      ROS=(--ros-connect "$ROS_EP")
+      echo "[[ros2_robot]]"
+      echo "id = $i"
+      echo "listen = $(list "$ROS_EP")"
+      echo "connect = $(list "$SEED_EP")"
+      echo "args = $(list "${ROS_ROBOT[@]}")"
+    fi
+    echo "[[robot]]"
+    echo "id = $i"
+    echo "listen = $(list "$SCHEME/127.0.0.1:${PORTS[$((i + 1))]}")"
+    echo "args = $(list "${ROS[@]}" "${ONLY[@]}")"
+  done
+} > "$RUNFILE" || die "cannot write $RUNFILE"
 
-AGENTS=()
-for ((i = 0; i < N; i++)); do
-  read -ra ONLY <<< "${ROBOT_EXTRA[$i]:-}"
-  ROS=()
-  if [ "$BODY" = ros2 ]; then  # robot i's ROS 2 side, on a network of its own
-    ROS_EP="$SCHEME/127.0.0.1:${PORTS[$((N + i + 1))]}"
-    "$BIN/dias-ros2-robot" --id "$i" --run "$RUN" --connect "$SEED_EP" --listen "$ROS_EP" \
-      "${CERTS[@]}" "${SCEN[@]}" \
-      "${ROS_ROBOT[@]}" 2>"$OUT/logs/ros2-robot-$i.log" &
-    PIDS+=($!)
-    ROS=(--ros-connect "$ROS_EP")
-  fi
-  "$BIN/dias-agent" --id "$i" --run "$RUN" --listen "$SCHEME/127.0.0.1:${PORTS[$((i + 1))]}" \
-    --connect "$SEED_EP" "${CERTS[@]}" --start-timeout "$TIMEOUT" "${SCEN[@]}" "${ALGO[@]}" "${AGENT_EXTRA[@]}" \
-    "${ROS[@]}" "${ONLY[@]}" 2>"$OUT/logs/agent-$i.log" &
-  AGENTS+=($!)
-  PIDS+=($!)
-done
-
-await_robots
-say "scoring the recording"
-# Scored from the recording alone, whoever was lost (result.json lists them).
-finish_run stop_all
+LAUNCH=("$BIN/dias-launch" "$RUNFILE")
+[ $QUIET = 1 ] && LAUNCH+=(--quiet)
+[ $NO_FIGURE = 1 ] && LAUNCH+=(--no-figure)
+exec "${LAUNCH[@]}"

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dias.mcaplog import MSGPACK, McapError, read_mcap
-from swarm.cliutil import OneLineParser, UsageError, one_line, run_tool
+from swarm.cliutil import OneLineParser, UsageError, add_config_argument, one_line, run_tool
 from swarm.link.transport import TransportSetupError, TransportStats
 from swarm.net import zsession
 from swarm.wire import keys
@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("recording", nargs="?", type=Path, help="an MCAP file (else: live)")
     zsession.add_zenoh_arguments(p, default_run="", title="live")
+    add_config_argument(p, "the run and its network (the recorder's) for a live run")
     f = p.add_argument_group("filters")
     f.add_argument("--robot", type=_ints, metavar="ID[,ID]", help="only from these robots")
     f.add_argument("--kind", metavar="K[,K]", help="only these kinds, e.g. state,sources")
@@ -201,7 +202,9 @@ def echo(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         bad = (McapError, TransportSetupError)
-        return run_tool(PROG, build_parser(), argv, echo, bad_input=bad)
+        return run_tool(
+            PROG, build_parser(), argv, echo, bad_input=bad, config=lambda rf, _: rf.for_echo()
+        )
     except BrokenPipeError:  # | head: the reader has what it wanted
         sys.stderr.close()
         return 0

@@ -20,7 +20,6 @@ the recording incomplete, a helper died), 2 bad input, 130/143 interrupted.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import ctypes
 import os
 import shutil
@@ -34,7 +33,7 @@ from pathlib import Path
 from dias.plan import Proc, local_endpoints, plan, robot_count
 from fieldsim.scenario import ScenarioError
 from swarm import runfile
-from swarm.cliutil import OneLineParser, UsageError, make_out_dir, run_tool, runs_dir
+from swarm.cliutil import OneLineParser, RunFailed, UsageError, make_out_dir, run_tool, runs_dir
 from swarm.net import pki
 
 PROG = "dias-launch"
@@ -77,10 +76,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # -- running ------------------------------------------------------------------------------
+try:  # looked up here, not in the child between fork and exec
+    _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: our own signal handlers must do
+    _PRCTL = None
+PR_SET_PDEATHSIG = 1
+
+
 def _die_with_parent() -> None:
-    """In the child, before exec: SIGTERM when the launcher dies (PR_SET_PDEATHSIG)."""
-    with contextlib.suppress(OSError, AttributeError):  # not Linux: our own handlers must do
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
+    """In the child, before exec: SIGTERM when the launcher dies.  Every process is started
+    before any thread of ours (the recorder's copier), so no lock is held at the fork."""
+    if _PRCTL is not None:
+        _PRCTL(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def _open_log(path: Path):
@@ -91,10 +98,11 @@ def _open_log(path: Path):
 
 
 class Launcher:
-    def __init__(self, bin_dir: Path, out: Path, quiet: bool) -> None:
+    def __init__(self, bin_dir: Path, out: Path, quiet: bool, bar: bool = False) -> None:
         self.bin = bin_dir
         self.out = out
         self.quiet = quiet
+        self.bar = bar  # the recorder draws its progress bar on our terminal
         self.started: list[Proc] = []
 
     def say(self, text: str) -> None:
@@ -104,7 +112,9 @@ class Launcher:
     def start(self, p: Proc) -> None:
         p.log = self.out / "logs" / f"{p.name}.log"
         with _open_log(p.log) as err:
-            stdout = subprocess.PIPE if p.name == "recorder" else subprocess.DEVNULL
+            piped = p.kind == "recorder" and not self.bar
+            stdout = subprocess.PIPE if piped else sys.stderr if p.kind == "recorder" else None
+            stdout = stdout or subprocess.DEVNULL
             p.popen = subprocess.Popen(
                 [*p.prefix, str(self.bin / p.argv[0]), *p.argv[1:]],
                 stdout=stdout,
@@ -113,10 +123,14 @@ class Launcher:
                 preexec_fn=_die_with_parent,
             )
         self.started.append(p)
-        if stdout is subprocess.PIPE:  # the recorder's progress lines: to us and a file
-            t = threading.Thread(target=self._copy, args=(p,), daemon=True)
-            t.start()
-            p.copies.append(t)
+
+    def copy_output(self) -> None:
+        """Once everything is started: the recorder's progress lines, to us and a file."""
+        for p in self.started:
+            if p.popen.stdout is not None:
+                t = threading.Thread(target=self._copy, args=(p,), daemon=True)
+                t.start()
+                p.copies.append(t)
 
     def _copy(self, p: Proc) -> None:
         with _open_log(self.out / "logs" / "recorder.out") as keep:
@@ -126,16 +140,22 @@ class Launcher:
                 if not self.quiet:
                     sys.stderr.write(line.decode("utf-8", "replace"))
 
-    def await_ready(self, p: Proc) -> None:
-        """Until the recorder's log says it is subscribed; RunFailed if it died or is slow."""
+    def await_ready(self, p: Proc, waits_for_viewer: bool = False) -> None:
+        """Until the recorder's log says it is subscribed (no robot may talk before); with a
+        live view as long as it waits for a viewer, after saying where the view is."""
         deadline = time.monotonic() + RECORDER_READY_S
-        while time.monotonic() < deadline:
-            if "recording" in p.log.read_text(errors="replace"):
+        told = False
+        while waits_for_viewer or time.monotonic() < deadline:
+            text = p.log.read_text(errors="replace")
+            if "recording" in text:
                 return
             if p.popen.poll() is not None:
-                raise UsageError(f"the recorder exited: {_tail(p.log)}")
+                raise RunFailed(f"the recorder exited: {_tail(p.log)}")
+            if not told and "live view at" in text:
+                self.say(text[text.index("live view at") :].splitlines()[0])
+                told = True
             time.sleep(0.1)
-        raise UsageError(f"the recorder did not subscribe within {RECORDER_READY_S:g} s")
+        raise RunFailed(f"the recorder did not subscribe within {RECORDER_READY_S:g} s")
 
     def stop_all(self) -> None:
         """SIGTERM to everything still running, SIGKILL to what is left after STOP_S."""
@@ -158,13 +178,13 @@ def _tail(path: Path) -> str:
     return ["", *path.read_text(errors="replace").strip().splitlines()][-1] or "(no output)"
 
 
-def launch(args: argparse.Namespace) -> int:
+def launch(args: argparse.Namespace) -> int | str:
     rf = runfile.load(args.file)
     if rf.run is None:
         raise UsageError(f'{args.file}: the run file needs a run name (run = "NAME")')
-    if args.host is not None and args.host not in rf.hosts():
-        raise UsageError(f"--host {args.host}: the file's hosts are {', '.join(rf.hosts())}")
     n = robot_count(rf)
+    if args.host is not None and args.host not in rf.hosts(n):
+        raise UsageError(f"--host {args.host}: the file's hosts are {', '.join(rf.hosts(n))}")
     procs = plan(rf, args.host, n)
     if args.systemd is not None:
         from dias.units import write_units  # only this option needs it
@@ -172,26 +192,29 @@ def launch(args: argparse.Namespace) -> int:
         return write_units(rf, procs, args.systemd, _bin_dir())
     if not procs:
         raise UsageError(f"--host {args.host}: the file places no process there")
+    bin_dir = _bin_dir()
+    _check_robots(bin_dir, rf, procs)  # before anything is written or started
     out = make_out_dir(args.out or rf.out or runs_dir() / rf.run)
     if (out / "logs").is_symlink():
         raise UsageError(f"{out}/logs is a symbolic link: refusing to write the logs through it")
     (out / "logs").mkdir(exist_ok=True)
-    for name in ("run.mcap", "result.json", "run.png", "field-memory.json"):
+    own = {"recorder": ("run.mcap", "result.json", "run.png"), "field": ("field-memory.json",)}
+    for name in {n for p in procs for n in own.get(p.kind, ())}:  # hosts may share a folder
         (out / name).unlink(missing_ok=True)
     secure = _certs(rf, args.host, n, out, procs)
     if args.host is None:
         local_endpoints(rf, procs, secure)
     grace = [] if "grace" in rf.data.get("swarm", {}) else ["--grace", "1"]
+    bar = not args.quiet and sys.stderr.isatty()
     for p in procs:
-        if p.name == "field":
+        if p.kind == "field":
             p.argv += ["--memory", str(out / "field-memory.json"), *grace]
-        elif p.name == "recorder":
-            p.argv += ["--out", str(out / "run.mcap"), "--progress", "lines", *grace]
-        elif p.name.startswith("router-"):
+        elif p.kind == "recorder":
+            shown = [] if args.quiet else ["--progress", "bar" if bar else "lines"]
+            p.argv += ["--out", str(out / "run.mcap"), *shown, *grace]
+        elif p.kind == "router":
             p.argv += grace
-    bin_dir = _bin_dir()
-    _check_robots(bin_dir, rf, procs)
-    return _run(Launcher(bin_dir, out, args.quiet), procs, rf, args, n)
+    return _run(Launcher(bin_dir, out, args.quiet, bar), procs, rf, args, n)
 
 
 def _certs(rf: runfile.RunFile, host: str | None, n: int, out: Path, procs: list[Proc]) -> bool:
@@ -200,7 +223,7 @@ def _certs(rf: runfile.RunFile, host: str | None, n: int, out: Path, procs: list
     process go to OUT/certs (as local.sh made)."""
     if rf.insecure:
         return False
-    hosts = rf.hosts() if host is None else [host]
+    hosts = rf.hosts(n) if host is None else [host]
     named = {h: rf.certs(h) for h in hosts}
     if any(where is not None for where in named.values()):
         for h, where in named.items():
@@ -241,9 +264,10 @@ def _check_robots(bin_dir: Path, rf: runfile.RunFile, procs: list[Proc]) -> None
     robot per distinct entry of the file."""
     checked: set[str] = set()
     for p in procs:
-        if not p.name.startswith("robot-"):
+        if p.kind != "agent":
             continue
-        shape = repr(rf.robot(int(p.name.removeprefix("robot-"))))
+        entry = rf.robot(p.robot)  # the same options but for its endpoints: checked once
+        shape = repr((entry.host, entry.args, sorted(entry.network)))
         if shape in checked:
             continue
         checked.add(shape)
@@ -254,7 +278,7 @@ def _check_robots(bin_dir: Path, rf: runfile.RunFile, procs: list[Proc]) -> None
         )
         if done.returncode != 0:
             why = (done.stderr.strip().splitlines() or ["bad options"])[-1]
-            raise UsageError(f"{p.name}: {why}")
+            raise UsageError(f"{p.label}: {why}")
 
 
 def _run(launcher: Launcher, procs: list[Proc], rf: runfile.RunFile, args, n: int) -> int:
@@ -266,26 +290,24 @@ def _run(launcher: Launcher, procs: list[Proc], rf: runfile.RunFile, args, n: in
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
+    robots = [p for p in procs if p.kind == "agent"]
+    helpers = [p for p in procs if p.kind in ("router", "field", "recorder")]
+    failed: list[Proc] = []
     try:
         for p in procs:
+            if p.kind == "agent" and p is robots[0]:
+                launcher.say(_where(rf, procs, n, launcher.out))
             launcher.start(p)
-            if p.name == "recorder":
-                launcher.await_ready(p)
-        robots = [p for p in procs if p.name.startswith("robot-")]
-        helpers = [p for p in procs if not p.name.startswith("robot-")]
-        launcher.say(
-            f"run {rf.run}: {len(robots)} of {n} robots, "
-            f"{', '.join(h.name for h in helpers) or 'no helpers'} here; "
-            f"logs in {launcher.out}/logs"
-        )
+            if p.kind == "recorder":
+                launcher.await_ready(p, waits_for_viewer="--view" in p.argv + _recorder_args(rf))
+        launcher.copy_output()
         finished = []
         for p in robots:
             if p.popen.wait() == 0:
-                finished.append(int(p.name.removeprefix("robot-")))
+                finished.append(p.robot)
             else:
-                launcher.say(f"{p.name} was lost: {_tail(p.log)}")
+                launcher.say(f"{p.label} was lost: {_tail(p.log)}")
         deadline = None if not robots else time.monotonic() + HELPERS_S
-        failed = []
         for p in helpers:
             try:
                 left = None if deadline is None else max(0.0, deadline - time.monotonic())
@@ -298,12 +320,13 @@ def _run(launcher: Launcher, procs: list[Proc], rf: runfile.RunFile, args, n: in
         launcher.stop_all()
         print(f"{PROG}: interrupted", file=sys.stderr)
         return caught[0] if caught else 130
-    recorder = next((p for p in helpers if p.name == "recorder"), None)
+    except BaseException:  # a recorder that never subscribed, say: nothing is left running
+        launcher.stop_all()
+        raise
     for p in failed:
-        status = p.popen.returncode
-        print(
-            f"{PROG}: error: {p.name} exited with status {status}: {_tail(p.log)}", file=sys.stderr
-        )
+        why = f"{p.label} exited with status {p.popen.returncode}: {_tail(p.log)}"
+        print(f"{PROG}: error: {why}", file=sys.stderr)
+    recorder = next((p for p in helpers if p.kind == "recorder"), None)
     if recorder is None:
         return 1 if failed or (robots and not finished) else 0
     if recorder in failed:
@@ -312,13 +335,38 @@ def _run(launcher: Launcher, procs: list[Proc], rf: runfile.RunFile, args, n: in
     if robots and len(robots) == n and not finished:
         print(f"{PROG}: error: every robot was lost", file=sys.stderr)
         return 1
+    launcher.say("scoring the recording")
     recording = launcher.out / "run.mcap"
     report = [str(launcher.bin / "dias-report"), str(recording), "--out", str(launcher.out)]
-    if len(robots) == n:  # every robot ran here: the recording must hold their finish events
-        report += ["--finished", ",".join(map(str, finished))] if finished else []
+    if len(robots) == n and finished:  # all ran here: the recording must hold their finish
+        report += ["--finished", ",".join(map(str, finished))]
     report += ["--quiet"] if args.quiet else []
     report += ["--no-figure"] if args.no_figure else []
     return subprocess.run(report).returncode
+
+
+def _where(rf: runfile.RunFile, procs: list[Proc], n: int, out: Path) -> str:
+    """The line said as the robots start: where the field is, how many robots run here."""
+    field = next((p for p in procs if p.kind == "field"), None)
+    seed = None if field is None else (_option(field.argv, "--listen") or _file_listen(rf))
+    robots = sum(p.kind == "agent" for p in procs)
+    here = f"{robots} robots" if robots == n else f"{robots} of {n} robots here"
+    at = f"field on {seed}, " if seed else ""
+    return f"run {rf.run}: {at}{here}, output in {out}"
+
+
+def _recorder_args(rf: runfile.RunFile) -> list[str]:
+    return list((rf.recorder() or runfile.Entry(runfile.LOCAL_HOST)).args)
+
+
+def _option(argv: list[str], flag: str) -> str | None:
+    return argv[argv.index(flag) + 1] if flag in argv else None
+
+
+def _file_listen(rf: runfile.RunFile) -> str | None:
+    field = rf.field()
+    listen = [] if field is None else field.network.get("listen", [])
+    return listen[0] if listen else None
 
 
 def main(argv: list[str] | None = None) -> int:

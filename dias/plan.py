@@ -16,15 +16,24 @@ from swarm.ports import free_port
 
 @dataclass
 class Proc:
-    """One process this launcher starts."""
+    """One process a launcher starts."""
 
-    name: str  # "robot-2", "field", "recorder", "router-base": also its log's name
+    kind: str  # router, field, recorder, ros2-robot, agent
+    name: str  # its log's name: router-base, field, recorder, ros2-robot-2, agent-2
     argv: list[str]
     host: str = runfile.LOCAL_HOST
     prefix: list[str] = field(default_factory=list)  # [hosts.<host>] prefix, on one machine
+    robot: int | None = None
     popen: subprocess.Popen | None = None
     log: Path | None = None
     copies: list[threading.Thread] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        """How messages name it: robot 2, the field, router base."""
+        if self.kind == "agent":
+            return f"robot {self.robot}"
+        return self.name.replace("-", " ", 1) if self.kind != "field" else "the field"
 
 
 def robot_count(rf: runfile.RunFile) -> int:
@@ -44,29 +53,30 @@ def plan(rf: runfile.RunFile, host: str | None, n: int) -> list[Proc]:
     """The processes of ``host`` (every one if None), in the order they start."""
     cfg = str(rf.path.resolve())
 
-    def mine(e: runfile.Entry | None) -> bool:
-        return e is not None and (host is None or e.host == host)
-
     extra = set(rf.robot_ids()) - set(range(n))
     if extra:
         raise UsageError(f"{rf.path}: [[robot]] id {min(extra)}: the scenario has {n} robots")
     local = runfile.Entry(runfile.LOCAL_HOST)
+    named = ["--run", rf.run or "", "--config", cfg]  # --run first: pgrep finds them by it
     every = [
-        (f"router-{name}", e, ["dias-router", "--name", name]) for name, e in rf.routers().items()
+        Proc("router", f"router-{name}", ["dias-router", "--name", name, *named], e.host)
+        for name, e in rf.routers().items()
     ]
-    every += [("field", rf.field() or local, ["dias-fieldsim"])]
-    every += [("recorder", rf.recorder() or local, ["dias-recorder"])]
-    every += [(f"robot-{i}", rf.robot(i), ["dias-agent", "--id", str(i)]) for i in range(n)]
-    return [
-        Proc(
-            name,
-            [argv[0], "--config", cfg, *argv[1:]],
-            e.host,
-            rf.prefix(e.host) if host is None else [],
-        )
-        for name, e, argv in every
-        if mine(e)
+    every += [Proc("field", "field", ["dias-fieldsim", *named], (rf.field() or local).host)]
+    every += [
+        Proc("recorder", "recorder", ["dias-recorder", *named], (rf.recorder() or local).host)
     ]
+    for i in rf.ros2_robot_ids():
+        if not 0 <= i < n:
+            raise UsageError(f"{rf.path}: [[ros2_robot]] id {i}: the scenario has {n} robots")
+        argv = ["dias-ros2-robot", "--id", str(i), *named]
+        every.append(Proc("ros2-robot", f"ros2-robot-{i}", argv, rf.ros2_robot(i).host, robot=i))
+    for i in range(n):
+        argv = ["dias-agent", "--id", str(i), *named]
+        every.append(Proc("agent", f"agent-{i}", argv, rf.robot(i).host, robot=i))
+    for p in every:
+        p.prefix = rf.prefix(p.host) if host is None else []
+    return [p for p in every if host is None or p.host == host]
 
 
 def local_endpoints(rf: runfile.RunFile, procs: list[Proc], secure: bool) -> None:
@@ -77,9 +87,9 @@ def local_endpoints(rf: runfile.RunFile, procs: list[Proc], secure: bool) -> Non
     scheme = "tls" if secure else "tcp"
     seed = f"{scheme}/127.0.0.1:{free_port()}"
     for p in procs:
-        if p.name == "field":
+        if p.kind == "field":
             p.argv += ["--listen", seed]
-        elif p.name == "recorder":
+        elif p.kind == "recorder":
             p.argv += ["--connect", seed]
-        elif p.name.startswith("robot-"):
+        elif p.kind == "agent":
             p.argv += ["--listen", f"{scheme}/127.0.0.1:{free_port()}", "--connect", seed]

@@ -31,7 +31,7 @@ from dias.metrics import RunLog
 from dias.result import assemble_result, write_outputs
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
-from swarm.cliutil import OneLineParser, make_out_dir, run_tool
+from swarm.cliutil import OneLineParser, add_config_argument, make_out_dir, run_tool
 from swarm.wire import keys
 from swarm.wire.codec import decode
 from swarm.wire.messages import (
@@ -65,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
         "summary.",
     )
     p.add_argument("recording", type=Path, metavar="FILE.mcap", help="the recording")
+    add_config_argument(p, "the recording (OUT/run.mcap) and the output folder (OUT)")
     p.add_argument(
         "--out",
         type=Path,
@@ -328,6 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         report,
         bad_input=(ReportError,),
         failures=(IncompleteRecording,),
+        config=lambda rf, _: rf.for_report(),
     )
 
 

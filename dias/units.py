@@ -44,7 +44,7 @@ def write_units(rf: runfile.RunFile, procs, out: Path, bin_dir: Path) -> str:
     """Write the units of ``procs`` (dias.launch.plan); returns the summary line."""
     if not rf.names_endpoints():
         raise UsageError(f"--systemd: {rf.path} names no endpoints (listen, connect)")
-    if not rf.insecure and all(rf.certs(h) is None for h in rf.hosts()):
+    if not rf.insecure and all(rf.certs(p.host) is None for p in procs):
         raise UsageError(f"--systemd: {rf.path} names no certs (or insecure = true)")
     by_host: dict[str, list] = defaultdict(list)
     for p in procs:

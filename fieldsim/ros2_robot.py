@@ -32,7 +32,7 @@ import numpy as np
 from fieldsim.cli_args import OneLineParser, add_scenario_arguments, load_scenario
 from fieldsim.kinematics import LaggedSensor, Limits, Robot
 from fieldsim.scenario import Scenario, ScenarioError
-from swarm.cliutil import number, run_tool
+from swarm.cliutil import add_config_argument, number, option_value, run_tool
 from swarm.net.pki import robot_identity
 from swarm.net.zsession import (
     ENCODING,
@@ -44,6 +44,7 @@ from swarm.net.zsession import (
 from swarm.ros2 import messages as rm
 from swarm.ros2.node import RosNode
 from swarm.ros2.options import add_domain_argument, namespace, topic
+from swarm.runfile import RunFileError
 from swarm.wire import keys
 from swarm.wire.codec import InvalidMessage, decode, encode
 from swarm.wire.messages import MEASURE, REPLY_OF, Message
@@ -198,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--kinematics unicycle --max-speed 0.2 --sensor-lag 2",
     )
     p.add_argument("--id", type=int, required=True, metavar="N", help="the robot's id")
+    add_config_argument(p, "the run, scenario and this robot's [[ros2_robot]] options")
     add_scenario_arguments(p)
     add_zenoh_arguments(
         p, title="network (--listen: where the body connects; --run: whose field)", mode=False
@@ -327,9 +329,21 @@ def serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _from_file(rf, argv: list[str]) -> list[str]:
+    text = option_value(argv, "--id")
+    if text is None or not text.isdigit():
+        raise RunFileError("with --config, --id N says which [[ros2_robot]] of the file this is")
+    return rf.for_ros2_robot(int(text))
+
+
 def main(argv: list[str] | None = None) -> int:
     return run_tool(
-        PROG, build_parser(), argv, serve, bad_input=(ScenarioError, ZenohSetupError, ValueError)
+        PROG,
+        build_parser(),
+        argv,
+        serve,
+        bad_input=(ScenarioError, ZenohSetupError, ValueError),
+        config=_from_file,
     )
 
 

@@ -60,7 +60,7 @@ NETWORK = {
 }
 ENTRY_KEYS = {"host", "args", *NETWORK}
 TOP_KEYS = {"run", "out", "certs", "insecure", "hosts", *SECTIONS}
-PROCESS_TABLES = {"field", "recorder", "robots", "robot", "router"}
+PROCESS_TABLES = {"field", "recorder", "robots", "robot", "router", "ros2_robot"}
 EXCLUSIVE = ({"--set", "--scenario", "--random-sources"}, {"--set", "--trial"})
 """Flags of one choice: given on the command line, the file's others of the group go too
 (``--scenario F`` drops the file's set and trial; ``--trial 3`` alone keeps its set)."""
@@ -117,15 +117,13 @@ class RunFile:
         return bundle if bundle.is_dir() else base
 
     def field(self) -> Entry | None:
-        return self._entry(self.data.get("field"), "field")
+        return self._entry(self.data.get("field"))
 
     def recorder(self) -> Entry | None:
-        return self._entry(self.data.get("recorder"), "recorder")
+        return self._entry(self.data.get("recorder"))
 
     def routers(self) -> dict[str, Entry]:
-        return {
-            r["name"]: self._entry(r, f"router {r['name']}") for r in self.data.get("router", [])
-        }
+        return {r["name"]: self._entry(r) for r in self.data.get("router", [])}
 
     def robot(self, robot_id: int) -> Entry:
         """Robot ``robot_id``'s entry: ``[robots]`` (every robot), overridden key by key by its
@@ -134,25 +132,41 @@ class RunFile:
         own = next((r for r in self.data.get("robot", []) if r["id"] == robot_id), {})
         args = [*common.get("args", []), *own.get("args", [])]
         merged = {**common, **{k: v for k, v in own.items() if k != "id"}, "args": args}
-        return self._entry(merged, f"robot {robot_id}")
+        return self._entry(merged)
+
+    def ros2_robot(self, robot_id: int) -> Entry:
+        """The simulated ROS 2 robot (dias-ros2-robot) that agent ``robot_id`` drives."""
+        own = next(r for r in self.data.get("ros2_robot", []) if r["id"] == robot_id)
+        return self._entry({k: v for k, v in own.items() if k != "id"})
+
+    def ros2_robot_ids(self) -> list[int]:
+        return sorted(r["id"] for r in self.data.get("ros2_robot", []))
+
+    def for_ros2_robot(self, robot_id: int) -> list[str]:
+        if robot_id not in self.ros2_robot_ids():
+            raise RunFileError(f"--config {self.path}: no [[ros2_robot]] id {robot_id}")
+        entry = self.ros2_robot(robot_id)
+        return self._named() + self.section_tokens("scenario") + self.entry_tokens(entry)
 
     def robot_ids(self) -> list[int]:
         """The ids with a ``[[robot]]`` entry of their own."""
         return sorted(r["id"] for r in self.data.get("robot", []))
 
-    def _entry(self, table: Mapping[str, Any] | None, _name: str) -> Entry | None:
+    def _entry(self, table: Mapping[str, Any] | None) -> Entry | None:
         if table is None:
             return None
         network = {k: table[k] for k in NETWORK if k in table}
         return Entry(table.get("host", LOCAL_HOST), network, tuple(table.get("args", ())))
 
-    def hosts(self) -> list[str]:
-        """Every host that runs a process, in the file's order."""
-        entries = [self.field(), self.recorder(), *self.routers().values()]
-        entries += [self.robot(i) for i in self.robot_ids()]
-        if "host" in self.data.get("robots", {}):
-            entries.append(self.robot(-1))
-        return list(dict.fromkeys(e.host for e in entries if e is not None))
+    def hosts(self, n_robots: int) -> list[str]:
+        """Every host that runs a process of a run of ``n_robots``, in the file's order (a
+        field or recorder without a table runs on the local host, as dias-launch starts
+        them)."""
+        local = Entry(LOCAL_HOST)
+        entries = [self.field() or local, self.recorder() or local, *self.routers().values()]
+        entries += [self.ros2_robot(i) for i in self.ros2_robot_ids()]
+        entries += [self.robot(i) for i in range(n_robots)]
+        return list(dict.fromkeys(e.host for e in entries))
 
     def names_endpoints(self) -> bool:
         """Whether any process of the file has a listen or connect endpoint."""
@@ -180,14 +194,14 @@ class RunFile:
                     out += ["-p", f"{key}={_text(value)}"]
         return out
 
-    def entry_tokens(self, entry: Entry, *, certs: bool = True) -> list[str]:
+    def entry_tokens(self, entry: Entry) -> list[str]:
         """An entry's network flags, its host's --certs, and its extra arguments."""
         out: list[str] = []
         for key, (flag, kind) in NETWORK.items():
             if key in entry.network:
                 out += _tokens(flag, kind, entry.network[key], self)
         where = self.certs(entry.host)
-        if certs and where is not None and not self.insecure:
+        if where is not None and not self.insecure:
             out += ["--certs", str(where)]
         return out + list(entry.args)
 
@@ -210,14 +224,8 @@ class RunFile:
     def for_field(self) -> list[str]:
         radius = self.data.get("algorithm", {}).get("params", {}).get("found_radius")
         extra = [] if radius is None else ["--found-radius", _text(radius)]
-        entry = self.field() or Entry(LOCAL_HOST)
-        return (
-            self._named()
-            + self.section_tokens("scenario")
-            + extra
-            + self._grace()
-            + self.entry_tokens(entry)
-        )
+        tokens = self._named() + self.section_tokens("scenario") + extra + self._grace()
+        return tokens + self.entry_tokens(self.field() or Entry(LOCAL_HOST))
 
     def for_recorder(self) -> list[str]:
         out = [] if self.out is None else ["--out", str(self.out / "run.mcap")]
@@ -230,6 +238,18 @@ class RunFile:
             known = ", ".join(routers) or "none"
             raise RunFileError(f"--config {self.path}: no [[router]] {name!r} (routers: {known})")
         return self._named() + self._grace() + self.entry_tokens(routers[name])
+
+    def for_report(self) -> list[str]:
+        """The recording at ``out`` (where the recorder wrote it) and ``out`` for the result."""
+        if self.out is None:
+            raise RunFileError(f"--config {self.path}: no out = DIR to find the recording in")
+        return [str(self.out / "run.mcap"), "--out", str(self.out)]
+
+    def for_echo(self) -> list[str]:
+        """The run, live, through the recorder's network options (as a supervisor)."""
+        entry = self.recorder() or Entry(LOCAL_HOST)
+        entry = Entry(entry.host, entry.network)  # not the recorder's own arguments
+        return self._named() + self.entry_tokens(entry)
 
     def for_sim(self) -> list[str]:
         return self.section_tokens("scenario", "algorithm")
@@ -288,15 +308,16 @@ def _check(data: dict[str, Any]) -> None:
                 raise RunFileError(f"[{name}] {key} must be a string or a number")
     for name in ("field", "recorder", "robots"):
         _entry_table(_table(data, name, name), f"[{name}]")
-    ids: set[int] = set()
-    for n, r in enumerate(_tables(data, "robot")):
-        rid = r.get("id")
-        if isinstance(rid, bool) or not isinstance(rid, int) or not 0 <= rid < 10_000:
-            raise RunFileError(f"[[robot]] number {n + 1}: id must be an integer 0..9999")
-        if rid in ids:
-            raise RunFileError(f"[[robot]] id {rid} appears twice")
-        ids.add(rid)
-        _entry_table({k: v for k, v in r.items() if k != "id"}, f"[[robot]] id {rid}")
+    for table in ("robot", "ros2_robot"):
+        ids: set[int] = set()
+        for n, r in enumerate(_tables(data, table)):
+            rid = r.get("id")
+            if isinstance(rid, bool) or not isinstance(rid, int) or not 0 <= rid < 10_000:
+                raise RunFileError(f"[[{table}]] number {n + 1}: id must be an integer 0..9999")
+            if rid in ids:
+                raise RunFileError(f"[[{table}]] id {rid} appears twice")
+            ids.add(rid)
+            _entry_table({k: v for k, v in r.items() if k != "id"}, f"[[{table}]] id {rid}")
     names: set[str] = set()
     for n, r in enumerate(_tables(data, "router")):
         name = r.get("name")

@@ -14,10 +14,12 @@ from __future__ import annotations
 import argparse
 import datetime
 import math
+from collections import defaultdict
 from collections.abc import Iterable
 from pathlib import Path
 
-from swarm.cliutil import OneLineParser, UsageError, run_tool
+from swarm import runfile
+from swarm.cliutil import OneLineParser, UsageError, add_config_argument, option_value, run_tool
 from swarm.net import pki
 
 PROG = "dias-certs"
@@ -41,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR itself, with ca.key and every key, off the robots (docs/security.md).",
     )
     p.add_argument("dir", type=Path, metavar="DIR", help="the folder to write")
+    add_config_argument(p, "DIR (the file's certs), its routers and one --bundle per host")
     what = p.add_mutually_exclusive_group()
     what.add_argument(
         "--robots", type=int, metavar="N", help="a fresh CA and every identity of N robots"
@@ -148,8 +151,36 @@ def make(args: argparse.Namespace) -> str:
     return f"{'; '.join(said)}; {_until(args.dir, names)}"
 
 
+def _from_file(rf: runfile.RunFile, argv: list[str]) -> list[str]:
+    """--config: the file's certs folder, its routers, and one bundle per host of the file
+    with the identities of the processes the file places there (--robots N: the team)."""
+    text = option_value(argv, "--robots")
+    if text is None or not text.isdigit() or "certs" not in rf.data:
+        raise runfile.RunFileError(
+            f"with --config, give --robots N, and the file needs certs = DIR ({rf.path})"
+        )
+    local = runfile.Entry(runfile.LOCAL_HOST)
+    hosts: dict[str, list[str]] = defaultdict(list)
+    hosts[(rf.field() or local).host].append(pki.FIELD_IDENTITY)
+    hosts[(rf.recorder() or local).host].append(pki.SUPERVISOR_IDENTITY)
+    for name, entry in rf.routers().items():
+        hosts[entry.host].append(f"{pki.ROUTER_PREFIX}{name}")
+    for i in range(min(int(text), 10_000)):
+        hosts[rf.robot(i).host].append(pki.robot_identity(i))
+    routers = ["--routers", ",".join(rf.routers())] if rf.routers() else []
+    bundles = [f"--bundle={h}={','.join(ids)}" for h, ids in hosts.items()]
+    return [str(rf.resolve(rf.data["certs"])), *routers, *bundles]
+
+
 def main(argv: list[str] | None = None) -> int:
-    return run_tool(PROG, build_parser(), argv, make, bad_input=(pki.CertificateError, OSError))
+    return run_tool(
+        PROG,
+        build_parser(),
+        argv,
+        make,
+        bad_input=(pki.CertificateError, OSError),
+        config=_from_file,
+    )
 
 
 if __name__ == "__main__":

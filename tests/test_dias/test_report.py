@@ -173,3 +173,20 @@ def test_run_inputs_round_trip_and_reject_what_a_robot_never_writes() -> None:
     ]:
         with pytest.raises((ValueError, TypeError)):
             RunInputs.from_dict({**inputs.to_dict(), key: bad})
+
+
+def test_a_robot_is_missing_only_if_most_starters_say_so() -> None:
+    """One robot's start event cannot make another missing: result.json's robots_missing
+    takes what more than half of the robots that started with the agreed inputs named."""
+    from agent.runinfo import missing_of
+    from dias.report import _went_without
+
+    inputs = RunInputs("dias", Settings(), 10, 3, 0)
+    starts = {0: inputs, 2: inputs}
+    assert _went_without({0: [1], 2: [1]}, starts, inputs) == {1}
+    assert _went_without({0: [1], 2: []}, starts, inputs) == set()  # a tie is not a majority
+    assert _went_without({0: [1], 1: [], 2: [1]}, {**starts, 1: inputs}, inputs) == {1}
+    for bad in ([3], [True], "1", [0] * 4):
+        with pytest.raises(ValueError):
+            missing_of({"missing": bad}, 3)
+    assert missing_of({}, 3) == [] and missing_of({"missing": [2, 2]}, 3) == [2]

@@ -222,11 +222,13 @@ def test_each_host_launches_its_own_part_with_only_its_own_bundle(tmp_path: Path
     run = f"hosts-{uuid.uuid4().hex[:6]}"
     with Hosts() as h:
         _two_networks(h)
-        certs = _certs(tmp_path, "hub", ONE_ROUTER_BUNDLES)
+        certs = tmp_path / "certs"
+        rf = _run_file(tmp_path, run, None, ONE_ROUTER, certs)
+        made = [str(BIN / "dias-certs"), "--config", str(rf), "--robots", "3"]
+        subprocess.run(made, check=True, capture_output=True)  # one bundle per host of the file
         for f in certs.iterdir():
             if f.is_file():
                 f.unlink()  # ca.key and every key: only the bundles are left
-        rf = _run_file(tmp_path, run, None, ONE_ROUTER, certs)
         for host, keys in ONE_ROUTER_BUNDLES.items():
             held = sorted(p.stem for p in (certs / "hosts" / host).glob("*.key"))
             assert held == sorted(keys.split(","))
@@ -261,8 +263,8 @@ def test_the_generated_units_pass_systemd_analyze_verify(tmp_path: Path) -> None
     bad = tmp_path / "bad.service"
     bad.write_text("[Service]\nExecStart=not-absolute --x\n")
     assert subprocess.run([*verify, str(bad)], capture_output=True).returncode != 0
-    text = (tmp_path / "units" / "east" / "dias-units-robot-1.service").read_text()
-    assert f"ExecStart={BIN}/dias-agent --config {rf} --id 1" in text
+    text = (tmp_path / "units" / "east" / "dias-units-agent-1.service").read_text()
+    assert f"ExecStart={BIN}/dias-agent --id 1 --run units --config {rf}\n" in text
 
 
 def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:

@@ -83,7 +83,7 @@ def test_a_robot_held_back_40_s_joins_the_swarm_that_went_on_without_it(tmp_path
     logs = tmp_path / "out" / "logs"
     # the premise: robots 0 and 1 went on at their timeout, before robot 2 existed
     for i in (0, 1):
-        assert "going on without robots 2" in (logs / f"robot-{i}.log").read_text()
+        assert "going on without robots 2" in (logs / f"agent-{i}.log").read_text()
     assert time.monotonic() - started > 40
     own = (tmp_path / "robot-2.log").read_text()
     assert "the swarm has started without this robot" in own and "rejoined after" in own
@@ -107,7 +107,7 @@ def test_a_robot_killed_before_the_swarm_forms_is_named_missing(tmp_path: Path) 
     assert base.returncode == 0, err
     logs = tmp_path / "out" / "logs"
     for i in (0, 2):
-        text = (logs / f"robot-{i}.log").read_text()
+        text = (logs / f"agent-{i}.log").read_text()
         assert "going on without robots 1" in text and "finished after" in text
     result = json.loads((tmp_path / "out" / "result.json").read_text())
     assert result["robots_missing"] == [{"robot": 1, "joined_at": None}]
