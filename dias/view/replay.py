@@ -26,7 +26,7 @@ from mcap.reader import make_reader
 from dias.mcaplog import Schema
 from dias.view.draw import Packet
 from dias.view.live import SETTLE_S, LiveView, ViewError, add_view_access, open_view, view_address
-from swarm.cliutil import OneLineParser, UsageError, number, run_tool
+from swarm.cliutil import OneLineParser, UsageError, add_config_argument, number, run_tool
 
 PROG = "dias-view"
 MAX_PAUSE_S = 2.0
@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the page at http://HOST:PORT/, once a viewer has subscribed.",
     )
     p.add_argument("recording", type=Path, metavar="FILE.mcap", help="the recording")
+    add_config_argument(p, "the recording (OUT/run.mcap)")
     p.add_argument(
         "--port",
         type=view_address,
@@ -144,7 +145,14 @@ def replay(args: argparse.Namespace) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``dias-view``; returns the exit status."""
-    return run_tool(PROG, build_parser(), argv, replay, bad_input=(ViewError,))
+    return run_tool(
+        PROG,
+        build_parser(),
+        argv,
+        replay,
+        bad_input=(ViewError,),
+        config=lambda rf, _: rf.for_report()[:1],  # the recording in the file's out
+    )
 
 
 if __name__ == "__main__":
