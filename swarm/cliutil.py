@@ -11,7 +11,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, NoReturn
 
-from swarm import runfile
+from swarm import runfile, runschema
 
 
 class UsageError(Exception):
@@ -176,21 +176,21 @@ def write_new(path: Path, data: bytes, mode: int = 0o644) -> None:
 # -- --config: a run file's options before the user's (swarm.runfile) ------------------
 def merge(file_tokens: Sequence[str], argv: Sequence[str]) -> list[str]:
     """The file's tokens, less those of every flag ``argv`` gives (and of its choice group,
-    runfile.EXCLUSIVE), then ``argv``: a flag given overrides the file.  ``-p`` adds to the
+    runschema.EXCLUSIVE), then ``argv``: a flag given overrides the file.  ``-p`` adds to the
     file's instead: assignments apply in order, so the user's come last and win."""
     given = {
-        runfile.ALIASES.get(t.split("=", 1)[0], t.split("=", 1)[0])
+        runschema.ALIASES.get(t.split("=", 1)[0], t.split("=", 1)[0])
         for t in argv
         if t.startswith("-")
     }
-    for group in runfile.EXCLUSIVE:
+    for group in runschema.EXCLUSIVE:
         if given & group - {"--trial"}:
             given |= group
     given.discard("--param")
     out: list[str] = []
     i = 0
     while i < len(file_tokens):
-        flag = runfile.ALIASES.get(file_tokens[i], file_tokens[i])
+        flag = runschema.ALIASES.get(file_tokens[i], file_tokens[i])
         has_value = i + 1 < len(file_tokens) and not file_tokens[i + 1].startswith("--")
         width = 2 if has_value else 1
         if flag not in given:

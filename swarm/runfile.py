@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from swarm.runschema import NETWORK, SECTIONS, RunFileError, check
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
@@ -28,47 +30,6 @@ MAX_BYTES = 1 << 20
 
 LOCAL_HOST = "local"
 """The host of a process whose entry names none."""
-
-# table -> key -> (flag, kind); kind: "value", "path" (relative to the file), "flag" (a bool)
-SECTIONS: dict[str, dict[str, tuple[str, str]]] = {
-    "scenario": {
-        "set": ("--set", "value"),
-        "trial": ("--trial", "value"),
-        "file": ("--scenario", "path"),
-        "random_sources": ("--random-sources", "value"),
-        "robots": ("--robots", "value"),
-        "seed": ("--seed", "value"),
-    },
-    "algorithm": {
-        "policy": ("--policy", "value"),
-        "max_iters": ("--max-iters", "value"),
-        "preset": ("--preset", "value"),
-        "found_rule": ("--found-rule", "value"),
-        "stop": ("--stop", "value"),
-    },
-    "swarm": {
-        "start_timeout": ("--start-timeout", "value"),
-        "min_robots": ("--min-robots", "value"),
-        "period": ("--period", "value"),
-    },
-}
-NETWORK = {
-    "mode": ("--mode", "value"),
-    "listen": ("--listen", "list"),
-    "connect": ("--connect", "list"),
-    "zenoh_config": ("--zenoh-config", "path"),
-}
-ENTRY_KEYS = {"host", "args", *NETWORK}
-TOP_KEYS = {"run", "out", "certs", "insecure", "hosts", *SECTIONS}
-PROCESS_TABLES = {"field", "recorder", "robots", "robot", "router", "ros2_robot"}
-EXCLUSIVE = ({"--set", "--scenario", "--random-sources"}, {"--set", "--trial"})
-"""Flags of one choice: given on the command line, the file's others of the group go too
-(``--scenario F`` drops the file's set and trial; ``--trial 3`` alone keeps its set)."""
-ALIASES = {"-p": "--param"}
-
-
-class RunFileError(ValueError):
-    """A run file that cannot be used; the message is one line, naming the file."""
 
 
 @dataclass(frozen=True)
@@ -251,6 +212,20 @@ class RunFile:
         entry = Entry(entry.host, entry.network)  # not the recorder's own arguments
         return self._named() + self.entry_tokens(entry)
 
+    def for_bench(self) -> list[str]:
+        """The file's policy and settings, benchmarked over sets of trials: its policy as
+        --algorithms, its found rule as -p, its seed; the scenario is the benchmark's."""
+        algo = self.data.get("algorithm", {})
+        out = [] if "policy" not in algo else ["--algorithms", _text(algo["policy"])]
+        out += [] if "found_rule" not in algo else ["-p", f"found_rule={algo['found_rule']}"]
+        seed = self.data.get("scenario", {}).get("seed")
+        out += [] if seed is None else ["--seed", _text(seed)]
+        tokens = self.section_tokens("algorithm")
+        kept = [
+            i for i in range(0, len(tokens), 2) if tokens[i] not in ("--policy", "--found-rule")
+        ]
+        return out + [t for i in kept for t in tokens[i : i + 2]]
+
     def for_sim(self) -> list[str]:
         return self.section_tokens("scenario", "algorithm")
 
@@ -285,112 +260,7 @@ def load(path: str | Path) -> RunFile:
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise RunFileError(f"--config {path}: not TOML: {' '.join(str(e).split())}") from None
     try:
-        _check(data)
+        check(data)
     except RunFileError as e:
         raise RunFileError(f"--config {path}: {e}") from None
     return RunFile(path, data)
-
-
-def _check(data: dict[str, Any]) -> None:
-    _known(data, TOP_KEYS | PROCESS_TABLES, "the file")
-    for key in ("run", "out", "certs"):
-        _string(data, key, key)
-    if not isinstance(data.get("insecure", False), bool):
-        raise RunFileError("insecure must be true or false")
-    for name, flags in SECTIONS.items():
-        table = _table(data, name, name)
-        more = {"algorithm": {"params"}, "swarm": {"grace"}}.get(name, set())
-        _known(table, set(flags) | more, f"[{name}]")
-        for key, value in table.items():
-            if key == "params":
-                _params(value)
-            elif not isinstance(value, (str, int, float)) or isinstance(value, bool):
-                raise RunFileError(f"[{name}] {key} must be a string or a number")
-    for name in ("field", "recorder", "robots"):
-        _entry_table(_table(data, name, name), f"[{name}]")
-    for table in ("robot", "ros2_robot"):
-        ids: set[int] = set()
-        for n, r in enumerate(_tables(data, table)):
-            rid = r.get("id")
-            if isinstance(rid, bool) or not isinstance(rid, int) or not 0 <= rid < 10_000:
-                raise RunFileError(f"[[{table}]] number {n + 1}: id must be an integer 0..9999")
-            if rid in ids:
-                raise RunFileError(f"[[{table}]] id {rid} appears twice")
-            ids.add(rid)
-            _entry_table({k: v for k, v in r.items() if k != "id"}, f"[[{table}]] id {rid}")
-    names: set[str] = set()
-    for n, r in enumerate(_tables(data, "router")):
-        name = r.get("name")
-        if not isinstance(name, str) or not _safe(name, lower=True):
-            raise RunFileError(
-                f"[[router]] number {n + 1}: name must be 1-32 lower-case letters, digits or -"
-            )
-        if name in names:
-            raise RunFileError(f"[[router]] {name} appears twice")
-        names.add(name)
-        _entry_table({k: v for k, v in r.items() if k != "name"}, f"[[router]] {name}")
-    for host, table in _table(data, "hosts", "hosts").items():
-        if not isinstance(table, dict) or not _safe(host):
-            raise RunFileError(f"[hosts.{host}] must be a table named by a plain host name")
-        _known(table, {"certs", "prefix"}, f"[hosts.{host}]")
-        _string(table, "certs", f"[hosts.{host}] certs")
-        prefix = table.get("prefix", [])
-        if not isinstance(prefix, list) or not all(isinstance(x, str) and x for x in prefix):
-            raise RunFileError(f"[hosts.{host}] prefix must be a list of strings")
-
-
-def _safe(name: str, lower: bool = False) -> bool:
-    """A host or router name: one path component, as in a bundle's folder name."""
-    allowed = "abcdefghijklmnopqrstuvwxyz0123456789-" + (
-        "" if lower else "ABCDEFGHIJKLMNOPQRSTUVWXYZ_."
-    )
-    return (
-        0 < len(name) <= (32 if lower else 64) and name[0] not in ".-" and set(name) <= set(allowed)
-    )
-
-
-def _known(table: Mapping[str, Any], allowed: set[str], where: str) -> None:
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise RunFileError(
-            f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(allowed))})"
-        )
-
-
-def _table(data: Mapping[str, Any], key: str, where: str) -> dict[str, Any]:
-    value = data.get(key, {})
-    if not isinstance(value, dict):
-        raise RunFileError(f"{where} must be a table ([{key}])")
-    return value
-
-
-def _tables(data: Mapping[str, Any], key: str) -> list[dict[str, Any]]:
-    value = data.get(key, [])
-    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise RunFileError(f"{key} must be an array of tables ([[{key}]])")
-    return value
-
-
-def _string(table: Mapping[str, Any], key: str, where: str) -> None:
-    if key in table and (not isinstance(table[key], str) or not table[key]):
-        raise RunFileError(f"{where} must be a non-empty string")
-
-
-def _params(value: Any) -> None:
-    if not isinstance(value, dict):
-        raise RunFileError("[algorithm] params must be a table of NAME = VALUE")
-    for k, v in value.items():
-        if not isinstance(v, (str, int, float, bool)):
-            raise RunFileError(f"[algorithm] params.{k} must be a string, number or boolean")
-
-
-def _entry_table(table: Mapping[str, Any], where: str) -> None:
-    _known(table, ENTRY_KEYS, where)
-    for key in ("host", "mode", "zenoh_config"):
-        _string(table, key, f"{where} {key}")
-    if "host" in table and not _safe(table["host"]):
-        raise RunFileError(f"{where} host must be a plain name (letters, digits, _ . -)")
-    for key in ("listen", "connect", "args"):
-        v = table.get(key, [])
-        if not isinstance(v, list) or not all(isinstance(x, str) and x for x in v):
-            raise RunFileError(f"{where} {key} must be a list of strings")

@@ -29,7 +29,7 @@ from dias.bench.tasks import (
 )
 from fieldsim import ScenarioError
 from fieldsim.paper import SET_HELP
-from swarm.cliutil import OneLineParser, make_out_dir, run_tool, runs_dir
+from swarm.cliutil import OneLineParser, add_config_argument, make_out_dir, run_tool, runs_dir
 
 EPILOG = """\
 examples:
@@ -71,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=lambda: EPILOG.replace("{settings}", setting_names()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    add_config_argument(p, "the policy (--algorithms), its settings and the seed")
     what = p.add_argument_group("what to run")
     what.add_argument(
         "--algorithms",
@@ -254,4 +255,5 @@ def main(argv: list[str] | None = None) -> int:
         words,
         lambda args: bench(args, command),
         bad_input=(ScenarioError,),
+        config=lambda rf, _: rf.for_bench(),
     )

@@ -131,6 +131,7 @@ def test_layers_only_import_downwards() -> None:
 SWARM_LAYERS = {
     "swarm.cliutil": 0,
     "swarm.runfile": 0,
+    "swarm.runschema": 0,
     "swarm.ports": 0,
     "swarm.plugins": 0,
     "swarm.wire": 1,
