@@ -270,13 +270,14 @@ def test_the_generated_units_pass_systemd_analyze_verify(tmp_path: Path) -> None
 def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:
     """Robot 2 started with host east's bundle has no key of its own (exit 2); given east's
     key under its own name, its certificate says robot-0, and the access rules keep its
-    robot-2 token from everyone."""
+    robot-2 token from everyone: robots 0 and 1 wait for robot 2 in vain, where the same
+    three with robot 2's own bundle (west's) form the swarm and run."""
     certs = _certs(tmp_path, "hub", ONE_ROUTER_BUNDLES)
     east, base = certs / "hosts" / "east", certs / "hosts" / "base"
-    field, r0, r2 = (f"tls/127.0.0.1:{p}" for p in free_ports(3))
+    field, *eps = (f"tls/127.0.0.1:{p}" for p in free_ports(4))
     common = ["--run", "bundles", "--set", "paper3", "--trial", "0", "--connect", field]
-    agent = [str(BIN / "dias-agent"), *common, "--start-timeout", "20"]
-    own = subprocess.run([*agent, "--id", "2", "--certs", str(east), "--listen", r2],
+    agent = [str(BIN / "dias-agent"), *common, "--start-timeout", "10", "--max-iters", "3"]
+    own = subprocess.run([*agent, "--id", "2", "--certs", str(east), "--listen", eps[2]],
                          capture_output=True, text=True)  # fmt: skip
     assert own.returncode == 2 and "missing robot-2.key" in own.stderr
     assert len(own.stderr.strip().splitlines()) == 1
@@ -288,25 +289,27 @@ def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:
         [str(BIN / "dias-fieldsim"), "--run", "bundles", "--listen", field, "--certs", str(base),
          "--stay", "--quiet"], stderr=subprocess.PIPE, text=True)  # fmt: skip
 
-    def robot_0_waits_for(robot_2_certs: Path) -> str:
-        """What robot 0 (east's bundle) gave up waiting for, beside robot 2 so certified."""
+    def swarm_with(robot_2_certs: Path) -> tuple[list[int], str]:
+        """Robots 0 and 1 (east's bundle) and robot 2 so certified: exit statuses, and what
+        robot 0 said last."""
+        bundles = (east, east, robot_2_certs)
         robots = [
             subprocess.Popen(
-                [*agent, "--id", i, "--certs", str(c), "--listen", ep],
+                [*agent, "--id", str(i), "--certs", str(c), "--listen", eps[i]],
                 stderr=subprocess.PIPE,
                 text=True,
             )
-            for i, c, ep in (("0", east, r0), ("2", robot_2_certs, r2))
+            for i, c in enumerate(bundles)
         ]
-        errs = [p.communicate(timeout=60)[1] for p in robots]
-        assert [p.returncode for p in robots] == [1, 1]  # robot 1 never comes
-        return errs[0].strip().splitlines()[-1]
+        errs = [p.communicate(timeout=90)[1] for p in robots]
+        return [p.returncode for p in robots], errs[0].strip().splitlines()[-1]
 
     try:
-        control = robot_0_waits_for(certs / "hosts" / "west")
-        impostor = robot_0_waits_for(fake)
+        control = swarm_with(certs / "hosts" / "west")
+        impostor = swarm_with(fake)
     finally:
         fieldsim.terminate()
         fieldsim.wait(10)
-    assert "gave up waiting for robot 1 of run" in control  # the premise: 2 was seen
-    assert "gave up waiting for robots 1, 2 of run" in impostor  # its token never arrived
+    assert control[0] == [0, 0, 0], control  # the premise: with its own bundle, robot 2 is in
+    assert impostor[0] == [1, 1, 1]
+    assert "gave up waiting for robot 2 of run" in impostor[1]  # its token never arrived
