@@ -6,7 +6,9 @@ from __future__ import annotations
 import base64
 import contextlib
 import json
+import os
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -49,16 +51,29 @@ def browser(width: int = 1120, height: int = 800) -> Iterator[Page]:
             ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            start_new_session=True,  # its renderers too, so that all go before the profile
         )
         try:
             with connect(_page_socket(port, proc), max_size=64 * 2**20) as ws:
                 yield Page(ws)
         finally:
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            _end_group(proc)
+
+
+def _end_group(proc: subprocess.Popen) -> None:
+    """Chromium and every child of it (a renderer still writing the profile made the
+    profile's removal fail), SIGTERM then SIGKILL; at most 2 s for the children to go."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGTERM)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(10)
+    deadline = time.monotonic() + 2
+    with contextlib.suppress(ProcessLookupError):
+        while time.monotonic() < deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            time.sleep(0.05)
+    proc.kill()
+    proc.wait()
 
 
 def _page_socket(port: int, proc: subprocess.Popen) -> str:

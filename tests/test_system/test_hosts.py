@@ -6,6 +6,7 @@ as dias-sim's does.  Each test first checks its premise: the networks really are
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import uuid
@@ -289,9 +290,9 @@ def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:
         [str(BIN / "dias-fieldsim"), "--run", "bundles", "--listen", field, "--certs", str(base),
          "--stay", "--quiet"], stderr=subprocess.PIPE, text=True)  # fmt: skip
 
-    def swarm_with(robot_2_certs: Path) -> tuple[list[int], str]:
+    def swarm_with(robot_2_certs: Path) -> tuple[list[int], list[str]]:
         """Robots 0 and 1 (east's bundle) and robot 2 so certified: exit statuses, and what
-        robot 0 said last."""
+        each said last."""
         bundles = (east, east, robot_2_certs)
         robots = [
             subprocess.Popen(
@@ -302,7 +303,7 @@ def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:
             for i, c in enumerate(bundles)
         ]
         errs = [p.communicate(timeout=90)[1] for p in robots]
-        return [p.returncode for p in robots], errs[0].strip().splitlines()[-1]
+        return [p.returncode for p in robots], [e.strip().splitlines()[-1] for e in errs]
 
     try:
         control = swarm_with(certs / "hosts" / "west")
@@ -312,4 +313,7 @@ def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:
         fieldsim.wait(10)
     assert control[0] == [0, 0, 0], control  # the premise: with its own bundle, robot 2 is in
     assert impostor[0] == [1, 1, 1]
-    assert "gave up waiting for robot 2 of run" in impostor[1]  # its token never arrived
+    # robot 2's token never arrived.  (Robot 0, whose key the impostor holds, also missed
+    # robot 1 in some runs: two sessions under one certificate name; robot 1 is the witness.)
+    assert "gave up waiting for robot 2 of run" in impostor[1][1], impostor[1]
+    assert re.search(r"gave up waiting for robots? [0-9, ]*2 of run", impostor[1][0])
