@@ -1,6 +1,7 @@
-# Sourced by local.sh and netns.sh: finding the dias commands, stopping what was started,
-# waiting for the recorder and the robots, and scoring the recording. The caller sets ME
-# (its name, for messages), QUIET, OUT, PIDS (every process started) and defines die().
+# Sourced by netns.sh: finding the dias commands, stopping what was started, waiting for
+# the recorder and the robots, and scoring the recording (local.sh uses find_bin and say;
+# dias-launch does the rest for it). The caller sets ME (its name, for messages), QUIET,
+# OUT, PIDS (every process started) and defines die().
 
 # BIN: the folder of the dias-* commands; PY: its Python. Arguments: the commands needed.
 find_bin() {
