@@ -68,9 +68,7 @@ from swarm.wire.messages import (
     Message,
 )
 
-SETTLE_S = 0.2
-"""Pause after the whole swarm is seen (for its subscriptions to settle) and before leaving
-(for the last puts to go)."""
+SETTLE_S = 0.2  # for subscriptions and tokens to settle; before leaving, for the last puts
 FIELD_WAIT_S = 30.0  # how long a robot waits, by default, for a field gone to come back
 FIELD_GONE_S = 0.5
 """After an unanswered request, how long to wait for the field's token to go: a field that
@@ -125,9 +123,11 @@ class ZenohTransport(Endpoint):
         self.session = await asyncio.to_thread(open_session, self.config)
         try:
             self._declare()
-            # A robot already holding our id shows in the liveliness history; once the field
-            # is seen we are connected, and a liveliness query then reaches every live peer.
+            # A robot already holding our id shows in the liveliness history, one callback per
+            # token: once the field is seen, SETTLE_S more for ours (measured: a liveliness
+            # query right after the session opened answered nothing though the history had it).
             await self._wait_for(lambda: self.field_alive or self.id_taken, self.join_timeout)
+            await self._wait_for(lambda: self.id_taken, SETTLE_S)
             if self.id_taken or await asyncio.to_thread(self._id_in_use):
                 taken = f"robot id {self.robot_id} is already running in run {self.run!r}"
                 if self.exclusive_id:

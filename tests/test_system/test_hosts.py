@@ -17,6 +17,7 @@ import pytest
 from netns_hosts import Hosts, why_not
 from procs import BIN, ENV
 
+from swarm import runfile
 from swarm.ports import free_ports
 
 pytestmark = [pytest.mark.netns]
@@ -106,14 +107,23 @@ def _two_networks(h: Hosts) -> None:
     assert not h.reaches("east", "10.67.0.254", PORT)
 
 
+_SIMULATED: dict[str, dict] = {}
+
+
 def _sim(run_file: Path, out: Path) -> dict:
-    subprocess.run(
-        [str(BIN / "dias-sim"), "--config", str(run_file), "--out", str(out), "--no-figure"],
-        check=True,
-        capture_output=True,
-        env=ENV,
-    )
-    return json.loads((out / "result.json").read_text())
+    """``dias-sim --config`` on the run file: the in-process swarm's result for its scenario
+    and algorithm (the same for every file of this module, so made once)."""
+    rf = runfile.load(run_file)
+    key = json.dumps(rf.for_sim())
+    if key not in _SIMULATED:
+        subprocess.run(
+            [str(BIN / "dias-sim"), "--config", str(run_file), "--out", str(out), "--no-figure"],
+            check=True,
+            capture_output=True,
+            env=ENV,
+        )
+        _SIMULATED[key] = json.loads((out / "result.json").read_text())
+    return _SIMULATED[key]
 
 
 def _same_search(got: dict, sim: dict) -> None:
@@ -313,7 +323,7 @@ def test_another_hosts_bundle_does_not_make_a_robot(tmp_path: Path) -> None:
         fieldsim.wait(10)
     assert control[0] == [0, 0, 0], control  # the premise: with its own bundle, robot 2 is in
     assert impostor[0] == [1, 1, 1]
-    # robot 2's token never arrived.  (Robot 0, whose key the impostor holds, also missed
-    # robot 1 in some runs: two sessions under one certificate name; robot 1 is the witness.)
-    assert "gave up waiting for robot 2 of run" in impostor[1][1], impostor[1]
-    assert re.search(r"gave up waiting for robots? [0-9, ]*2 of run", impostor[1][0])
+    # robot 2's token reached neither robot.  (One of them also missed the other in some
+    # runs: the impostor's session holds robot 0's certificate name, as robot 0's does.)
+    for said in impostor[1][:2]:
+        assert re.search(r"gave up waiting for robots? ([0-9]+, )*2 of run", said), impostor[1]

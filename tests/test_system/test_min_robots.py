@@ -19,7 +19,7 @@ from swarm.ports import free_ports
 pytestmark = [pytest.mark.processes]
 
 
-def _run_file(tmp: Path, run: str, late: int, period: float) -> Path:
+def _run_file(tmp: Path, run: str, late: int, period: float, timeout: float = 10) -> Path:
     """paper3 trial 0, robot ``late`` on a host of its own ("late"), the rest on "base"."""
     certs = tmp / "certs"
     subprocess.run([str(BIN / "dias-certs"), str(certs), "--robots", "3"], check=True,
@@ -38,7 +38,7 @@ certs = "{certs}"
 set = "paper3"
 trial = 0
 [swarm]
-start_timeout = 10
+start_timeout = {timeout}
 min_robots = 2
 period = {period}
 grace = 1
@@ -96,7 +96,7 @@ def test_a_robot_held_back_40_s_joins_the_swarm_that_went_on_without_it(tmp_path
 
 
 def test_a_robot_killed_before_the_swarm_forms_is_named_missing(tmp_path: Path) -> None:
-    rf = _run_file(tmp_path, "early-kill", late=1, period=0.0)
+    rf = _run_file(tmp_path, "early-kill", late=1, period=0.0, timeout=6)
     doomed = _robot(rf, 1, tmp_path / "robot-1.log")
     time.sleep(2)  # it is up and waiting for the field, which is not there yet
     assert doomed.poll() is None
