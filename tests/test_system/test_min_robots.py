@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -66,36 +67,38 @@ def _robot(rf: Path, i: int, log: Path) -> subprocess.Popen:
         )
 
 
-def test_a_robot_held_back_40_s_joins_the_swarm_that_went_on_without_it(tmp_path: Path) -> None:
-    rf = _run_file(tmp_path, "late-start", late=2, period=0.5)
-    base = _launch_base(rf)
-    started = time.monotonic()
-    try:
-        time.sleep(40)
-        late = _robot(rf, 2, tmp_path / "robot-2.log")
-        assert late.wait(timeout=120) == 0, (tmp_path / "robot-2.log").read_text()
-        _, err = base.communicate(timeout=60)
-        assert base.returncode == 0, err
-    finally:
-        for p in (base,):
-            if p.poll() is None:
-                p.kill()
-    logs = tmp_path / "out" / "logs"
-    # the premise: robots 0 and 1 went on at their timeout, before robot 2 existed
-    for i in (0, 1):
-        assert "going on without robots 2" in (logs / f"agent-{i}.log").read_text()
-    assert time.monotonic() - started > 40
-    own = (tmp_path / "robot-2.log").read_text()
-    assert "the swarm has started without this robot" in own and "rejoined after" in own
-    result = json.loads((tmp_path / "out" / "result.json").read_text())
-    assert result["all_found"]
-    [missing] = result["robots_missing"]
-    assert missing["robot"] == 2 and missing["joined_at"] >= 40  # 0.5 s a step, from 10 s
-    assert result["robots_lost"] == [] and result["robots_rejoined"] == []
-    assert len(result["trajectories"][2]) > 1  # it moved once it was in
+@pytest.fixture(scope="module")
+def late_start(tmp_path_factory):
+    """Robot 2 held back 40 s, in a thread: the early kill runs meanwhile (both wait more
+    than they compute).  Yields (the run's folder, a function that waits for its end and
+    returns the base launcher's and robot 2's exit statuses and stderr)."""
+    tmp = tmp_path_factory.mktemp("late")
+    rf = _run_file(tmp, "late-start", late=2, period=0.5)
+    ended: dict[str, object] = {}
+
+    def run() -> None:
+        base = _launch_base(rf)
+        try:
+            time.sleep(40)
+            late = _robot(rf, 2, tmp / "robot-2.log")
+            ended["late"] = late.wait(timeout=120)
+            ended["base"] = (base.wait(timeout=60), base.stderr.read())
+        finally:
+            if base.poll() is None:
+                base.kill()
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+
+    def finished() -> dict[str, object]:
+        thread.join(240)
+        return ended
+
+    yield tmp, finished
+    thread.join(240)
 
 
-def test_a_robot_killed_before_the_swarm_forms_is_named_missing(tmp_path: Path) -> None:
+def test_a_robot_killed_before_the_swarm_forms_is_named_missing(tmp_path: Path, late_start) -> None:
     rf = _run_file(tmp_path, "early-kill", late=1, period=0.0, timeout=6)
     doomed = _robot(rf, 1, tmp_path / "robot-1.log")
     time.sleep(2)  # it is up and waiting for the field, which is not there yet
@@ -113,3 +116,23 @@ def test_a_robot_killed_before_the_swarm_forms_is_named_missing(tmp_path: Path) 
     assert result["robots_missing"] == [{"robot": 1, "joined_at": None}]
     assert result["robots_lost"] == []
     assert {s["found_by"] for s in result["sources"]} <= {0, 2}
+
+
+def test_a_robot_held_back_40_s_joins_the_swarm_that_went_on_without_it(late_start) -> None:
+    tmp, finished = late_start
+    ended = finished()
+    assert ended.get("late") == 0, (tmp / "robot-2.log").read_text()
+    status, err = ended["base"]
+    assert status == 0, err
+    logs = tmp / "out" / "logs"
+    # the premise: robots 0 and 1 went on at their timeout, before robot 2 existed
+    for i in (0, 1):
+        assert "going on without robots 2" in (logs / f"agent-{i}.log").read_text()
+    own = (tmp / "robot-2.log").read_text()
+    assert "the swarm has started without this robot" in own and "rejoined after" in own
+    result = json.loads((tmp / "out" / "result.json").read_text())
+    assert result["all_found"]
+    [missing] = result["robots_missing"]
+    assert missing["robot"] == 2 and missing["joined_at"] >= 40  # 0.5 s a step, from 10 s
+    assert result["robots_lost"] == [] and result["robots_rejoined"] == []
+    assert len(result["trajectories"][2]) > 1  # it moved once it was in
