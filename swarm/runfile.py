@@ -213,18 +213,26 @@ class RunFile:
         return self._named() + self.entry_tokens(entry)
 
     def for_bench(self) -> list[str]:
-        """The file's policy and settings, benchmarked over sets of trials: its policy as
-        --algorithms, its found rule as -p, its seed; the scenario is the benchmark's."""
+        """The file's policy (as --algorithms) and settings over a benchmark's trials."""
+        return self._sweep("--algorithms", {"--max-iters", "--preset", "-p"})
+
+    def for_study(self) -> list[str]:
+        """The file's policy and settings for a study's sweep (a study takes no preset)."""
+        if "preset" in self.data.get("algorithm", {}):
+            raise RunFileError(f"--config {self.path}: dias-study takes no [algorithm] preset")
+        return self._sweep("--policy", {"--max-iters", "-p"})
+
+    def _sweep(self, policy_flag: str, keep: set[str]) -> list[str]:
+        """For a sweep over trials, whose scenarios are its own: the policy, the found rule
+        and stop as -p, the seed, and of [algorithm]'s other flags those in ``keep``."""
         algo = self.data.get("algorithm", {})
-        out = [] if "policy" not in algo else ["--algorithms", _text(algo["policy"])]
-        out += [] if "found_rule" not in algo else ["-p", f"found_rule={algo['found_rule']}"]
+        out = [] if "policy" not in algo else [policy_flag, _text(algo["policy"])]
+        out += [t for k in ("found_rule", "stop") if k in algo for t in ("-p", f"{k}={algo[k]}")]
         seed = self.data.get("scenario", {}).get("seed")
         out += [] if seed is None else ["--seed", _text(seed)]
         tokens = self.section_tokens("algorithm")
-        kept = [
-            i for i in range(0, len(tokens), 2) if tokens[i] not in ("--policy", "--found-rule")
-        ]
-        return out + [t for i in kept for t in tokens[i : i + 2]]
+        pairs = [tokens[i : i + 2] for i in range(0, len(tokens), 2)]
+        return out + [t for pair in pairs if pair[0] in keep for t in pair]
 
     def for_sim(self) -> list[str]:
         return self.section_tokens("scenario", "algorithm")

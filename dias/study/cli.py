@@ -15,7 +15,8 @@ from dias.bench.cli import add_run_options, report_failures, run_missing
 from dias.study import confirm, loss, stop
 from fieldsim import ScenarioError
 from fieldsim.paper import SET_HELP
-from swarm.cliutil import OneLineParser, make_out_dir, run_tool
+from swarm.cliutil import OneLineParser, add_config_argument, expand, make_out_dir, run_tool
+from swarm.runfile import RunFileError
 
 PROG = "dias-study"
 ALL_SETS = "paper3,paper5,paper7,hard4,hard6,hard8"
@@ -119,6 +120,7 @@ def _study_parser(
         ),
         **kwargs,
     )
+    add_config_argument(s, "the policy, its settings and the seed (after STUDY)")
     s.add_argument("--policy", default=policy, help=f"the robots' policy (default {policy})")
     s.add_argument(
         "--sets", default=sets, metavar="S,T,...", help=f"named sets: {SET_HELP} (default {sets})"
@@ -256,6 +258,12 @@ def main(argv: list[str] | None = None) -> int:
     words = sys.argv[1:] if argv is None else list(argv)
     command = shlex.join([PROG, *words])
     studies = {"stop": stop_study, "loss": loss_study, "confirm": confirm_study}
+    if words and words[0] in studies:  # --config FILE: the file's options after STUDY
+        try:
+            words = [words[0], *expand(words[1:], lambda rf, _: rf.for_study())]
+        except RunFileError as e:
+            print(f"{PROG}: error: {e}", file=sys.stderr)
+            return 2
     return run_tool(
         PROG,
         build_parser(),

@@ -156,3 +156,20 @@ def test_the_helpers_stop_grace_seconds_after_the_last_robot_unless_one_comes_ba
 
     (took,) = asyncio.run(scenario())
     assert took >= 0.6
+
+
+def test_a_sweep_takes_the_files_policy_and_settings_and_refuses_what_it_cannot(
+    tmp_path: Path,
+) -> None:
+    text = (
+        '[scenario]\nseed = 2\n[algorithm]\npolicy = "greedybo"\nmax_iters = 30\n'
+        'stop = "self"\nparams = { timeout = 4 }\n'
+    )
+    rf = runfile.load(_file(tmp_path, text))
+    settings = ["-p", "stop=self", "--seed", "2", "--max-iters", "30", "-p", "timeout=4"]
+    assert rf.for_bench() == ["--algorithms", "greedybo", *settings]
+    assert rf.for_study() == ["--policy", "greedybo", *settings]
+    with_preset = runfile.load(_file(tmp_path, text + 'preset = "authors"\n'))
+    assert "--preset" in with_preset.for_bench()
+    with pytest.raises(runfile.RunFileError, match="takes no \\[algorithm\\] preset"):
+        with_preset.for_study()
