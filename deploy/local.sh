@@ -63,6 +63,8 @@ output:                  --out DIR   (default runs/local-<run>; inside a Python 
                                       ~/.local/share/dias/runs/local-<run>)
                          --run NAME  (default local-<pid>; the Zenoh key prefix dias/NAME/)
                          --start-timeout SECONDS (default 30)
+                         --min-robots K  after the start timeout, go on with K robots or more
+                                     (dias-agent --min-robots; default: wait for all)
                          --quiet     no progress bar and no notes (errors only)
                          --no-figure no run.png (the result and the recording only)
 environment:             DIAS_BIN: folder of the dias-* commands (default: where dias-agent is on PATH)
@@ -108,6 +110,7 @@ while [ $# -gt 0 ]; do
     --out) [ $# -ge 2 ] || die "--out needs a value"; OUT="$2"; shift 2 ;;
     --run) [ $# -ge 2 ] || die "--run needs a value"; RUN="$2"; shift 2 ;;
     --start-timeout) [ $# -ge 2 ] || die "--start-timeout needs a value"; TIMEOUT="$2"; shift 2 ;;
+    --min-robots) [ $# -ge 2 ] || die "--min-robots needs a value"; AGENT_EXTRA+=("$1" "$2"); shift 2 ;;
     --quiet) QUIET=1; shift ;;
     --no-figure) NO_FIGURE=1; shift ;;
     --insecure) SECURE=0; shift ;;

@@ -33,12 +33,22 @@ from pathlib import Path
 from dias.plan import Proc, local_endpoints, plan, robot_count
 from fieldsim.scenario import ScenarioError
 from swarm import runfile
-from swarm.cliutil import OneLineParser, RunFailed, UsageError, make_out_dir, run_tool, runs_dir
+from swarm.cliutil import (
+    OneLineParser,
+    RunFailed,
+    UsageError,
+    make_out_dir,
+    option_value,
+    run_tool,
+    runs_dir,
+)
 from swarm.net import pki
 
 PROG = "dias-launch"
 STOP_S = 2.0  # after SIGTERM, before SIGKILL
 RECORDER_READY_S = 15.0  # for the recorder to say it is subscribed
+GRACE_S = 1.0
+"""The helpers' --grace when the file names none: this launcher knows when its robots end."""
 HELPERS_S = 10.0
 """After this host's robots ended, how long the helpers have to stop by themselves (they
 do, --grace after the robots' tokens went) before they are stopped."""
@@ -111,10 +121,10 @@ class Launcher:
 
     def start(self, p: Proc) -> None:
         p.log = self.out / "logs" / f"{p.name}.log"
+        stdout = subprocess.DEVNULL  # the recorder's progress: to our terminal, or copied
+        if p.kind == "recorder":
+            stdout = sys.stderr if self.bar else subprocess.PIPE
         with _open_log(p.log) as err:
-            piped = p.kind == "recorder" and not self.bar
-            stdout = subprocess.PIPE if piped else sys.stderr if p.kind == "recorder" else None
-            stdout = stdout or subprocess.DEVNULL
             p.popen = subprocess.Popen(
                 [*p.prefix, str(self.bin / p.argv[0]), *p.argv[1:]],
                 stdout=stdout,
@@ -204,7 +214,7 @@ def launch(args: argparse.Namespace) -> int | str:
     secure = _certs(rf, args.host, n, out, procs)
     if args.host is None:
         local_endpoints(rf, procs, secure)
-    grace = [] if "grace" in rf.data.get("swarm", {}) else ["--grace", "1"]
+    grace = [] if "grace" in rf.data.get("swarm", {}) else ["--grace", f"{GRACE_S:g}"]
     bar = not args.quiet and sys.stderr.isatty()
     for p in procs:
         if p.kind == "field":
@@ -240,9 +250,7 @@ def _certs(rf: runfile.RunFile, host: str | None, n: int, out: Path, procs: list
         )
     certs = out / "certs"
     shutil.rmtree(certs, ignore_errors=True)
-    pki.make_run(certs, n)
-    for name in rf.routers():
-        pki.issue(certs, pki.router_identity(name))
+    pki.make_run(certs, n, routers=list(rf.routers()))
     for p in procs:
         p.argv += ["--certs", str(certs)]
     return True
@@ -348,7 +356,7 @@ def _run(launcher: Launcher, procs: list[Proc], rf: runfile.RunFile, args, n: in
 def _where(rf: runfile.RunFile, procs: list[Proc], n: int, out: Path) -> str:
     """The line said as the robots start: where the field is, how many robots run here."""
     field = next((p for p in procs if p.kind == "field"), None)
-    seed = None if field is None else (_option(field.argv, "--listen") or _file_listen(rf))
+    seed = None if field is None else (option_value(field.argv, "--listen") or _file_listen(rf))
     robots = sum(p.kind == "agent" for p in procs)
     here = f"{robots} robots" if robots == n else f"{robots} of {n} robots here"
     at = f"field on {seed}, " if seed else ""
@@ -357,10 +365,6 @@ def _where(rf: runfile.RunFile, procs: list[Proc], n: int, out: Path) -> str:
 
 def _recorder_args(rf: runfile.RunFile) -> list[str]:
     return list((rf.recorder() or runfile.Entry(runfile.LOCAL_HOST)).args)
-
-
-def _option(argv: list[str], flag: str) -> str | None:
-    return argv[argv.index(flag) + 1] if flag in argv else None
 
 
 def _file_listen(rf: runfile.RunFile) -> str | None:

@@ -7,6 +7,7 @@ import subprocess
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NoReturn
 
 from fieldsim.cli_args import add_scenario_arguments, load_scenario
 from swarm import runfile
@@ -38,15 +39,16 @@ class Proc:
 
 def robot_count(rf: runfile.RunFile) -> int:
     """The scenario's team size, read as every process reads it."""
-    parser = OneLineParser(prog="dias-launch", add_help=False)
+    parser = _ScenarioParser(prog=f"{rf.path}: [scenario]", add_help=False)
     add_scenario_arguments(parser)
-    try:
-        args = parser.parse_args(rf.section_tokens("scenario"))
-    except SystemExit:
-        raise UsageError(
-            f"{rf.path}: bad [scenario] (dias-sim --config {rf.path} says why)"
-        ) from None
-    return load_scenario(args).n_robots
+    return load_scenario(parser.parse_args(rf.section_tokens("scenario"))).n_robots
+
+
+class _ScenarioParser(OneLineParser):
+    """Its error is the launcher's one line (a UsageError), not a second one of its own."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: {message}")
 
 
 def plan(rf: runfile.RunFile, host: str | None, n: int) -> list[Proc]:

@@ -36,13 +36,12 @@ from fieldsim.scenario import Scenario, ScenarioError, fingerprint, load_json
 from fieldsim.service import MAX_LEAD, MAX_STEP, FieldService, scenario_event
 from swarm.cliutil import UsageError, add_config_argument, one_line, run_tool, write_new
 from swarm.net import pki
-from swarm.net.gate import Gate, gated
-from swarm.net.lifetime import RunEnd, add_lifetime_arguments
+from swarm.net.gate import Gate, gated_listen
+from swarm.net.lifetime import RunEnd, add_lifetime_arguments, watch_robots
 from swarm.net.zsession import (
     ENCODING,
     ZenohSetupError,
     add_zenoh_arguments,
-    alive_to_loop,
     close_session,
     config_from_args,
     open_session,
@@ -294,15 +293,9 @@ async def serve(args: argparse.Namespace) -> int:
     service = FieldService(scenario, args.seed, args.max_step, args.max_lead)  # checks both
     memory = None if args.memory is None else FieldMemory(args.memory, args.run, service)
     resumed = memory is not None and memory.load(service)
-    try:  # every robot joins here: a gate keeps handshake-less connections from Zenoh
-        listen, gates = gated(args.listen)
-    except OSError as e:
-        raise UsageError(f"--listen {' '.join(args.listen)}: {e.strerror or e}") from None
-    try:
+    # every robot joins here: a gate keeps handshake-less connections from Zenoh
+    with gated_listen(args.listen) as (listen, gates):
         return await _serve(args, scenario, service, memory, resumed, listen, gates)
-    finally:
-        for g in gates:
-            g.close()
 
 
 async def _serve(
@@ -324,24 +317,17 @@ async def _serve(
     session = await asyncio.to_thread(open_session, config)
     warn_if_insecure(args, pki.FIELD_IDENTITY)
     server = FieldServer(session, args.run, service, memory)
-    seen: set[int] = set()
     end = RunEnd(stop, args.grace, args.stay)
 
-    def on_robot(key: str, put: bool) -> None:
-        who = keys.parse_alive(key)
-        if not isinstance(who, int):
-            return
+    def on_robot(who: int, put: bool) -> None:
         server.joined(who, put)
         if put:
-            seen.add(who)
             server.publish_scenario()
         end.robot(who, put)
 
     try:
         server.start()
-        watcher = session.liveliness().declare_subscriber(
-            f"{keys.prefix(args.run)}/alive/*", alive_to_loop(loop, on_robot), history=True
-        )
+        watcher = watch_robots(session, args.run, on_robot)
         server.publish_scenario()
         if not args.quiet:
             print(
@@ -357,7 +343,8 @@ async def _serve(
         await close_session(session)
     if not args.quiet:
         print(
-            f"{PROG}: answered {server.service.requests} requests for {len(seen)} robots; "
+            f"{PROG}: answered {server.service.requests} requests for "
+            f"{len(end.seen_robots)} robots; "
             f"dropped {server.invalid} invalid, {server.forged} forged and "
             f"{server.service.refused} refused (out of reach or ahead of the swarm)"
             + (

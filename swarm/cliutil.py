@@ -211,14 +211,9 @@ def expand(argv: Sequence[str], tokens) -> list[str]:
 
 def config_path(argv: Sequence[str]) -> str | None:
     """The value of ``--config`` in ``argv`` (``--config F`` or ``--config=F``), or None."""
-    for i, t in enumerate(argv):
-        if t == "--config":
-            if i + 1 >= len(argv):
-                raise runfile.RunFileError("--config needs a file")
-            return argv[i + 1]
-        if t.startswith("--config="):
-            return t.split("=", 1)[1]
-    return None
+    if argv and argv[-1] == "--config":
+        raise runfile.RunFileError("--config needs a file")
+    return option_value(argv, "--config")
 
 
 def strip_config(argv: Sequence[str]) -> list[str]:

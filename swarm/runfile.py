@@ -133,6 +133,7 @@ class RunFile:
         """Whether any process of the file has a listen or connect endpoint."""
         entries = [self.field(), self.recorder(), *self.routers().values()]
         entries += [self.robot(i) for i in [*self.robot_ids(), -1]]
+        entries += [self.ros2_robot(i) for i in self.ros2_robot_ids()]
         return any(e is not None and {"listen", "connect"} & set(e.network) for e in entries)
 
     def prefix(self, host: str) -> list[str]:

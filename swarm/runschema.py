@@ -4,10 +4,17 @@ stand for, and the checks a file passes when it is read, before any command sees
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from typing import Any
 
-# table -> key -> (flag, kind); kind: "value", "path" (relative to the file), "flag" (a bool)
+HOST_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
+"""A host's name: one path component (its bundle is a folder, certs/hosts/<host>)."""
+ROUTER_NAME = re.compile(r"[a-z0-9][a-z0-9-]{0,31}")
+"""A router's name, the <name> of its identity router-<name> (swarm.net.pki)."""
+
+# table -> key -> (flag, kind); kind: "value", "list" (a flag per item), "path" (relative
+# to the file)
 SECTIONS: dict[str, dict[str, tuple[str, str]]] = {
     "scenario": {
         "set": ("--set", "value"),
@@ -80,7 +87,7 @@ def check(data: dict[str, Any]) -> None:
     names: set[str] = set()
     for n, r in enumerate(_tables(data, "router")):
         name = r.get("name")
-        if not isinstance(name, str) or not _safe(name, lower=True):
+        if not isinstance(name, str) or not ROUTER_NAME.fullmatch(name):
             raise RunFileError(
                 f"[[router]] number {n + 1}: name must be 1-32 lower-case letters, digits or -"
             )
@@ -89,23 +96,13 @@ def check(data: dict[str, Any]) -> None:
         names.add(name)
         _entry_table({k: v for k, v in r.items() if k != "name"}, f"[[router]] {name}")
     for host, table in _table(data, "hosts", "hosts").items():
-        if not isinstance(table, dict) or not _safe(host):
+        if not isinstance(table, dict) or not HOST_NAME.fullmatch(host):
             raise RunFileError(f"[hosts.{host}] must be a table named by a plain host name")
         _known(table, {"certs", "prefix"}, f"[hosts.{host}]")
         _string(table, "certs", f"[hosts.{host}] certs")
         prefix = table.get("prefix", [])
         if not isinstance(prefix, list) or not all(isinstance(x, str) and x for x in prefix):
             raise RunFileError(f"[hosts.{host}] prefix must be a list of strings")
-
-
-def _safe(name: str, lower: bool = False) -> bool:
-    """A host or router name: one path component, as in a bundle's folder name."""
-    allowed = "abcdefghijklmnopqrstuvwxyz0123456789-" + (
-        "" if lower else "ABCDEFGHIJKLMNOPQRSTUVWXYZ_."
-    )
-    return (
-        0 < len(name) <= (32 if lower else 64) and name[0] not in ".-" and set(name) <= set(allowed)
-    )
 
 
 def _known(table: Mapping[str, Any], allowed: set[str], where: str) -> None:
@@ -147,7 +144,7 @@ def _entry_table(table: Mapping[str, Any], where: str) -> None:
     _known(table, ENTRY_KEYS, where)
     for key in ("host", "mode", "zenoh_config"):
         _string(table, key, f"{where} {key}")
-    if "host" in table and not _safe(table["host"]):
+    if "host" in table and not HOST_NAME.fullmatch(table["host"]):
         raise RunFileError(f"{where} host must be a plain name (letters, digits, _ . -)")
     for key in ("listen", "connect", "args"):
         v = table.get(key, [])

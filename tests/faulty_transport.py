@@ -21,6 +21,8 @@ send nothing else), as a broken sensor, a bug or a hostile holder of its key wou
 ``fake-start``     its start event claims 1 iteration and a 10-point grid
 ``t-poison``       a detect at t = 2^62 (invalid) and at t = 10^7 (far ahead)
 ``vanish``         exits as the swarm forms: robot 1 lost entirely (the yardstick)
+``short-start``    holds the token that says it went on without some of the swarm
+                   (--min-robots) from the start, though nobody is missing
 ``copied-key``     not a fault but its victim: the genuine robot whose key a second
                    session holds; it asks whether its id is taken only once the copy's
                    token reaches it (the second-session test's order), then runs honestly
@@ -76,6 +78,7 @@ FAULTS = (
     "fake-start",
     "t-poison",
     "vanish",
+    "short-start",
     "copied-key",
 )
 
@@ -98,6 +101,11 @@ class FaultyTransport(base.ZenohTransport):
         self.found: dict[int, tuple[float, float]] = {}
         self.scans = 0
         await super().__aenter__()
+        if "short-start" in self.faults:  # undeclared as our own when we leave
+            self._short = self.session.liveliness().declare_token(
+                keys.short_start(self.run, self.robot_id)
+            )
+            self._note("short tokens")
         return self
 
     async def __aexit__(self, *exc: object) -> None:

@@ -164,7 +164,7 @@ def _from_file(rf: runfile.RunFile, argv: list[str]) -> list[str]:
     hosts[(rf.field() or local).host].append(pki.FIELD_IDENTITY)
     hosts[(rf.recorder() or local).host].append(pki.SUPERVISOR_IDENTITY)
     for name, entry in rf.routers().items():
-        hosts[entry.host].append(f"{pki.ROUTER_PREFIX}{name}")
+        hosts[entry.host].append(pki.router_identity(name))
     for i in range(min(int(text), 10_000)):
         hosts[rf.robot(i).host].append(pki.robot_identity(i))
     routers = ["--routers", ",".join(rf.routers())] if rf.routers() else []

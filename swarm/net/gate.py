@@ -22,7 +22,9 @@ import contextlib
 import socket
 import threading
 from collections import Counter
+from collections.abc import Iterator
 
+from swarm.cliutil import UsageError
 from swarm.ports import free_port
 
 HELLO_S = 5.0
@@ -56,6 +58,21 @@ def gated(endpoints: list[str]) -> tuple[list[str], list[Gate]]:
             g.close()
         raise
     return out, gates
+
+
+@contextlib.contextmanager
+def gated_listen(endpoints: list[str]) -> Iterator[tuple[list[str], list[Gate]]]:
+    """:func:`gated` for a process that listens where others join (the field, a router):
+    an address taken is bad input (UsageError, one line); the gates close at the end."""
+    try:
+        listen, gates = gated(endpoints)
+    except OSError as e:
+        raise UsageError(f"--listen {' '.join(endpoints)}: {e.strerror or e}") from None
+    try:
+        yield listen, gates
+    finally:
+        for g in gates:
+            g.close()
 
 
 class Gate:

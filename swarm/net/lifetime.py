@@ -12,8 +12,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+from collections.abc import Callable
+
+import zenoh
 
 from swarm.cliutil import number
+from swarm.net.zsession import alive_to_loop
+from swarm.wire import keys
 
 GRACE_S = 10.0
 """How long a helper waits, by default, after the last robot left, for one to come back."""
@@ -46,17 +51,34 @@ class RunEnd:
         self.grace = grace
         self.stay = stay
         self.present: set[int] = set()
-        self.seen = False
+        self.seen_robots: set[int] = set()
         self._timer: asyncio.TimerHandle | None = None
 
     def robot(self, who: int, alive: bool) -> None:
         if alive:
             self.present.add(who)
-            self.seen = True
+            self.seen_robots.add(who)
             if self._timer is not None:
                 self._timer.cancel()
                 self._timer = None
             return
         self.present.discard(who)
-        if self.seen and not self.present and not self.stay and self._timer is None:
+        if self.seen_robots and not self.present and not self.stay and self._timer is None:
             self._timer = asyncio.get_running_loop().call_later(self.grace, self.stop.set)
+
+
+def watch_robots(
+    session: zenoh.Session, run: str, handle: Callable[[int, bool], None]
+) -> zenoh.LivelinessSubscriber:
+    """``handle(robot, alive)`` on the running loop for every change of a robot's token of
+    ``run`` (those already there first: history)."""
+
+    def on_token(key: str, alive: bool) -> None:
+        who = keys.parse_alive(key)
+        if isinstance(who, int):
+            handle(who, alive)
+
+    loop = asyncio.get_running_loop()
+    return session.liveliness().declare_subscriber(
+        f"{keys.prefix(run)}/alive/*", alive_to_loop(loop, on_token), history=True
+    )

@@ -32,13 +32,14 @@ from cryptography.hazmat.primitives.asymmetric import ed25519
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from swarm.cliutil import write_new
+from swarm.runschema import HOST_NAME, ROUTER_NAME
 
 FIELD_IDENTITY = "field"
 SUPERVISOR_IDENTITY = "supervisor"
 CA_NAME = "ca"
 ROUTER_PREFIX = "router-"
 _IDENTITY = re.compile(
-    r"^(robot-(0|[1-9][0-9]{0,3})|field|supervisor|router-[a-z0-9][a-z0-9-]{0,31})$"
+    rf"^(robot-(0|[1-9][0-9]{{0,3}})|field|supervisor|{ROUTER_PREFIX}{ROUTER_NAME.pattern})$"
 )
 
 
@@ -226,9 +227,6 @@ def validity(cert: Path) -> tuple[datetime.datetime, datetime.datetime]:
     return c.not_valid_before_utc, c.not_valid_after_utc
 
 
-_BUNDLE_HOST = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
-
-
 def check_bundles(
     hosts: Mapping[str, Sequence[str]], identities: Collection[str], out: Path
 ) -> None:
@@ -238,7 +236,7 @@ def check_bundles(
     owner: dict[str, str] = {}
     folders: dict[str, str] = {}
     for host, names in hosts.items():
-        if not _BUNDLE_HOST.match(host):
+        if not HOST_NAME.fullmatch(host):
             raise CertificateError(
                 f"host {host!r:.80} must be 1-64 letters, digits, _ . or -, not starting with . "
                 "or -"

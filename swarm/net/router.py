@@ -25,12 +25,11 @@ import sys
 from swarm import runfile
 from swarm.cliutil import OneLineParser, UsageError, add_config_argument, option_value, run_tool
 from swarm.net import pki
-from swarm.net.gate import gated
-from swarm.net.lifetime import RunEnd, add_lifetime_arguments
+from swarm.net.gate import gated_listen
+from swarm.net.lifetime import RunEnd, add_lifetime_arguments, watch_robots
 from swarm.net.zsession import (
     ZenohSetupError,
     add_zenoh_arguments,
-    alive_to_loop,
     close_session,
     config_from_args,
     open_session,
@@ -76,11 +75,7 @@ async def route(args: argparse.Namespace) -> int:
     keys.check_run_name(args.run)
     if not args.listen and not args.connect:
         raise UsageError("a router needs --listen (where clients connect) or --connect")
-    try:
-        listen, gates = gated(args.listen)
-    except OSError as e:
-        raise UsageError(f"--listen {' '.join(args.listen)}: {e.strerror or e}") from None
-    try:
+    with gated_listen(args.listen) as (listen, gates):
         cfg = config_from_args(
             argparse.Namespace(**{**vars(args), "listen": listen}), identity, mode="router"
         )
@@ -91,18 +86,8 @@ async def route(args: argparse.Namespace) -> int:
         session = await asyncio.to_thread(open_session, cfg)
         warn_if_insecure(args, identity)
         end = RunEnd(stop, args.grace, args.stay)
-        robots: set[int] = set()
-
-        def on_alive(key: str, alive: bool) -> None:
-            who = keys.parse_alive(key)
-            if isinstance(who, int):
-                robots.add(who)
-                end.robot(who, alive)
-
         try:
-            watcher = session.liveliness().declare_subscriber(
-                f"{keys.prefix(args.run)}/alive/*", alive_to_loop(loop, on_alive), history=True
-            )
+            watcher = watch_robots(session, args.run, end.robot)
             if not args.quiet:
                 where = ", ".join([*args.listen, *(f"to {c}" for c in args.connect)])
                 print(f"{PROG} {args.name}: routing run {args.run} ({where})", file=sys.stderr)
@@ -110,13 +95,10 @@ async def route(args: argparse.Namespace) -> int:
             watcher.undeclare()
         finally:
             await close_session(session)
-    finally:
-        for g in gates:
-            g.close()
     if not args.quiet:
         refused = sum(g.refused for g in gates)
         print(
-            f"{PROG} {args.name}: stopped; saw {len(robots)} robots; its gate closed "
+            f"{PROG} {args.name}: stopped; saw {len(end.seen_robots)} robots; its gate closed "
             f"{refused} connections that started no TLS handshake",
             file=sys.stderr,
         )

@@ -110,6 +110,7 @@ class ZenohTransport(Endpoint):
         self._declared: list = []
         self._token: zenoh.LivelinessToken | None = None
         self._short: zenoh.LivelinessToken | None = None  # we went on without some robots
+        self._short_peers: set[int] = set()  # peers that did
         # Off by default: measured on loopback TCP, Zenoh drops best-effort messages when
         # the machine is loaded, which would make a run depend on the machine's load.
         self.best_effort_gossip = best_effort_gossip
@@ -155,7 +156,8 @@ class ZenohTransport(Endpoint):
     async def wait_for_swarm(self, timeout: float, min_robots: int | None = None) -> frozenset[int]:
         """Until every robot 0..N-1 and the field hold liveliness tokens, then settle.  With
         ``min_robots``, after ``timeout`` go on with those there; our token ``alive/<id>/short``
-        tells one that comes later to join as a restarted robot (:class:`SwarmRunning`).
+        tells one that comes later to join as a restarted robot (:class:`SwarmRunning`, when
+        most of its peers hold one: one peer's token alone cannot send everyone that way).
         Robots whose timeouts end as a late one appears may disagree on whether it came in
         time: one that started with it stops waiting for it at its join (one deadline)."""
         want = frozenset(range(self.n_robots))
@@ -175,23 +177,18 @@ class ZenohTransport(Endpoint):
             self._short = self.session.liveliness().declare_token(
                 keys.short_start(self.run, self.robot_id)
             )
-        elif min_robots is not None and await asyncio.to_thread(self._started_short):
-            raise SwarmRunning(f"robot {self.robot_id}: the swarm has started without it")
         self.running = True
-        await asyncio.sleep(self.settle)  # let the peers' subscriptions settle everywhere
+        await asyncio.sleep(self.settle)  # the peers' subscriptions (and short tokens) settle
+        peers = self.alive() - {self.robot_id}
+        most = 2 * len(self._short_peers & peers) > len(peers)
+        if not missing and min_robots is not None and most:
+            raise SwarmRunning(f"robot {self.robot_id}: the swarm has started without it")
         return missing
 
-    def _started_short(self) -> bool:  # a blocking query
-        short = self.session.liveliness().get(keys.short_starts(self.run), timeout=1.0)
-        return any(r.ok is not None for r in short)
-
     def _declare(self) -> None:
-        """Declare the subscriptions (liveliness included); :meth:`_announce` adds the token.
-
-        Subscriptions come first so that whoever sees our token can reach us,
-        and so that a robot already holding our id shows up in
-        :attr:`id_taken` before we claim it.
-        """
+        """Declare the subscriptions (liveliness included) before :meth:`_announce` adds our
+        token, so that whoever sees it can reach us, and a robot already holding our id shows
+        up in :attr:`id_taken` before we claim it."""
         loop = asyncio.get_running_loop()
         intake = Intake(
             loop,
@@ -209,7 +206,7 @@ class ZenohTransport(Endpoint):
             )
         self._declared.append(
             self.session.liveliness().declare_subscriber(
-                f"{keys.prefix(self.run)}/alive/*",
+                f"{keys.prefix(self.run)}/alive/**",  # alive/<id> and alive/<id>/short
                 alive_to_loop(loop, self._on_liveliness),
                 history=True,
             )
@@ -220,8 +217,7 @@ class ZenohTransport(Endpoint):
         replies = self.session.liveliness().get(keys.alive(self.run, self.robot_id), timeout=1.0)
         return any(r.ok is not None for r in replies)
 
-    def _announce(self) -> None:
-        """Declare our liveliness token: from now on peers count us alive."""
+    def _announce(self) -> None:  # our liveliness token: from now on peers count us alive
         self._token = self.session.liveliness().declare_token(keys.alive(self.run, self.robot_id))
 
     async def _leave(self) -> None:
@@ -251,6 +247,11 @@ class ZenohTransport(Endpoint):
         return True
 
     def _on_liveliness(self, key: str, put: bool) -> None:
+        if key.endswith("/short"):  # a peer went on without some of the swarm
+            who = keys.parse_alive(key.removesuffix("/short"))
+            if isinstance(who, int):
+                (self._short_peers.add if put else self._short_peers.discard)(who)
+            return
         who = keys.parse_alive(key)
         if who == "field":
             self.field_alive = put
@@ -296,10 +297,9 @@ class ZenohTransport(Endpoint):
         self.stats.published += 1
 
     async def request(self, msg: Message, timeout: float) -> Message | None:
-        """Ask the field; while it is away (its token gone: killed, or restarting), wait
-        for it to come back, up to ``field_wait`` seconds in all (then
-        :class:`FieldUnavailable`), and ask again.  A request that goes unanswered while
-        the field is there is None."""
+        """Ask the field; while it is away (its token gone: killed, restarting), wait up to
+        ``field_wait`` s in all for it (then :class:`FieldUnavailable`), and ask again.  A
+        request unanswered while the field is there is None."""
         if msg.kind not in REQUEST_KINDS:
             raise ValueError(f"{msg.kind!r} is not a request kind")
         deadline = time.monotonic() + self.field_wait
@@ -378,8 +378,8 @@ def open_transport(
     args: argparse.Namespace, spec: RobotSpec, cls: type[ZenohTransport] = ZenohTransport
 ) -> ZenohTransport:
     """``spec``'s transport from the options of :func:`add_arguments` (as ``cls``, a subclass
-    that changes what a robot does on the wire, say); raises ValueError for a bad --run
-    and ZenohSetupError for a bad configuration."""
+    that changes what a robot does on the wire, say); ValueError for a bad --run and
+    ZenohSetupError for a bad configuration."""
     run = keys.check_run_name(args.run)
     if not 0 < args.field_wait <= 86_400:  # also refuses NaN
         raise ValueError(f"--field-wait must be in (0, 86400] seconds, got {args.field_wait}")

@@ -147,10 +147,6 @@ def short_start(run: str, who: int) -> str:
     return f"{alive(run, who)}/short"
 
 
-def short_starts(run: str) -> str:
-    return f"{prefix(run)}/alive/*/short"
-
-
 def everything(run: str) -> str:
     return f"{prefix(run)}/**"
 

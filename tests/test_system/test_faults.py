@@ -51,7 +51,9 @@ def _faulty(tmp: Path, certs: Path, fault: str) -> tuple[dict, dict, Path]:
     out = tmp / fault.replace(",", "+")
     report = tmp / f"{fault.replace(',', '+')}-did.json"
     args = f"--transport faulty_transport --fault {fault} --fault-report {report}"
-    result = _local(out, certs, "--robot", "1", args)
+    # a short start misleads only robots that may go on without some (--min-robots)
+    swarm = ["--min-robots", "2"] if "short-start" in fault else []
+    result = _local(out, certs, *swarm, "--robot", "1", args)
     return result, json.loads(report.read_text()), out
 
 
@@ -115,6 +117,12 @@ PREMISES = {
     "t-poison": lambda r, did, out: (
         did["poisoned"] == 1 and "dropped 1 invalid" in _log(out, "field")
     ),
+    # its token was there from the start, and the others did not take the rejoin way
+    "short-start": lambda r, did, out: (
+        did["short tokens"] == 1
+        and r["robots_missing"] == []
+        and not any("started without" in _log(out, f"agent-{i}") for i in (0, 2))
+    ),
 }
 
 
@@ -123,7 +131,7 @@ GROUPS: tuple[tuple[str, ...], ...] = (
     ("detect-scan", "fake-sources", "sample-extreme", "sample-flood"),
     ("gossip-extreme",),  # with the three above, 83 iterations: robot 1 then holds a cell
     # and gives the others nothing of it, which costs more than losing it (79)
-    ("key-flood", "huge-puts", "fake-start", "t-poison"),
+    ("key-flood", "huge-puts", "fake-start", "t-poison", "short-start"),
     ("stall",),
     ("slow-walk",),
 )

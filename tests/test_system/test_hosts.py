@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from netns_hosts import Hosts, why_not
-from procs import BIN, ENV
+from procs import BIN, ENV, make_certs, run_file
 
 from swarm import runfile
 from swarm.ports import free_ports
@@ -28,11 +28,8 @@ PORT = 7447
 
 
 def _certs(tmp: Path, routers: str, bundles: dict[str, str]) -> Path:
-    certs = tmp / "certs"
     flags = [f"--bundle={h}={ids}" for h, ids in bundles.items()]
-    cmd = [str(BIN / "dias-certs"), str(certs), "--robots", "3", "--routers", routers, *flags]
-    subprocess.run(cmd, check=True, capture_output=True)
-    return certs
+    return make_certs(tmp / "certs", "--routers", routers, *flags)
 
 
 def _toml(value: object) -> str:
@@ -44,36 +41,10 @@ def _run_file(tmp: Path, run: str, hosts: Hosts | None, body: str, certs: Path) 
     if hosts is not None:
         for name in ("base", "east", "west", "gwe", "gww"):
             prefixes += f"[hosts.{name}]\nprefix = {_toml(hosts.exec(name))}\n"
-    text = f"""run = "{run}"
-out = "{tmp / "out"}"
-certs = "{certs}"
-[scenario]
-set = "paper3"
-trial = 0
-[swarm]
-start_timeout = 30
-{prefixes}
-{body}
-"""
-    path = tmp / "run.toml"
-    path.write_text(text)
-    return path
+    return run_file(tmp, run, f"[swarm]\nstart_timeout = 30\n{prefixes}\n{body}\n", certs)
 
 
-ONE_ROUTER = f"""
-[[router]]
-name = "hub"
-host = "base"
-listen = ["tls/10.66.0.254:{PORT}", "tls/10.67.0.254:{PORT}"]
-[field]
-host = "base"
-mode = "client"
-connect = ["tls/10.66.0.254:{PORT}"]
-[recorder]
-host = "base"
-mode = "client"
-connect = ["tls/10.66.0.254:{PORT}"]
-[robots]
+ROBOTS = f"""[robots]
 mode = "client"
 [[robot]]
 id = 0
@@ -88,6 +59,26 @@ id = 2
 host = "west"
 connect = ["tls/10.67.0.254:{PORT}"]
 """
+"""Robots 0 and 1 on the east network, robot 2 on the west one: clients of the router on
+their own (10.66.0.254, 10.67.0.254)."""
+
+ONE_ROUTER = (
+    f"""
+[[router]]
+name = "hub"
+host = "base"
+listen = ["tls/10.66.0.254:{PORT}", "tls/10.67.0.254:{PORT}"]
+[field]
+host = "base"
+mode = "client"
+connect = ["tls/10.66.0.254:{PORT}"]
+[recorder]
+host = "base"
+mode = "client"
+connect = ["tls/10.66.0.254:{PORT}"]
+"""
+    + ROBOTS
+)
 ONE_ROUTER_BUNDLES = {
     "base": "router-hub,field,supervisor",
     "east": "robot-0,robot-1",
@@ -110,14 +101,14 @@ def _two_networks(h: Hosts) -> None:
 _SIMULATED: dict[str, dict] = {}
 
 
-def _sim(run_file: Path, out: Path) -> dict:
+def _sim(path: Path, out: Path) -> dict:
     """``dias-sim --config`` on the run file: the in-process swarm's result for its scenario
     and algorithm (the same for every file of this module, so made once)."""
-    rf = runfile.load(run_file)
+    rf = runfile.load(path)
     key = json.dumps(rf.for_sim())
     if key not in _SIMULATED:
         subprocess.run(
-            [str(BIN / "dias-sim"), "--config", str(run_file), "--out", str(out), "--no-figure"],
+            [str(BIN / "dias-sim"), "--config", str(path), "--out", str(out), "--no-figure"],
             check=True,
             capture_output=True,
             env=ENV,
@@ -133,8 +124,8 @@ def _same_search(got: dict, sim: dict) -> None:
         assert np.allclose(a, b, atol=1e-9, rtol=0)
 
 
-def _launch(run_file: Path, *args: str, prefix: tuple[str, ...] = ()) -> subprocess.Popen:
-    cmd = [*prefix, str(BIN / "dias-launch"), str(run_file), "--quiet", "--no-figure", *args]
+def _launch(path: Path, *args: str, prefix: tuple[str, ...] = ()) -> subprocess.Popen:
+    cmd = [*prefix, str(BIN / "dias-launch"), str(path), "--quiet", "--no-figure", *args]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
 
 
@@ -161,7 +152,8 @@ def test_one_router_bridges_two_networks_and_the_search_is_dias_sims(tmp_path: P
     _nothing_left(run)
 
 
-TWO_ROUTERS = f"""
+TWO_ROUTERS = (
+    f"""
 [[router]]
 name = "east"
 host = "gwe"
@@ -179,21 +171,9 @@ connect = ["tls/10.66.0.254:{PORT}"]
 host = "gww"
 mode = "client"
 connect = ["tls/10.67.0.254:{PORT}"]
-[robots]
-mode = "client"
-[[robot]]
-id = 0
-host = "east"
-connect = ["tls/10.66.0.254:{PORT}"]
-[[robot]]
-id = 1
-host = "east"
-connect = ["tls/10.66.0.254:{PORT}"]
-[[robot]]
-id = 2
-host = "west"
-connect = ["tls/10.67.0.254:{PORT}"]
 """
+    + ROBOTS
+)
 
 
 @needs_netns

@@ -10,20 +10,11 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import BIN, ENV
+from procs import BIN, ENV, run_file
 
 from swarm.ports import free_ports
 
 pytestmark = [pytest.mark.processes]
-
-
-def _run_file(tmp: Path, run: str, period: float) -> Path:
-    path = tmp / "run.toml"
-    path.write_text(
-        f'run = "{run}"\nout = "{tmp / "out"}"\n[scenario]\nset = "paper3"\ntrial = 0\n'
-        f"[swarm]\nperiod = {period}\n"
-    )
-    return path
 
 
 def _ours(run: str) -> list[str]:
@@ -55,7 +46,7 @@ def _started(rf: Path, run: str) -> subprocess.Popen:
 
 def test_a_launcher_killed_outright_takes_its_processes_with_it(tmp_path: Path) -> None:
     run = "orphans"
-    proc = _started(_run_file(tmp_path, run, period=0.5), run)
+    proc = _started(run_file(tmp_path, run, "[swarm]\nperiod = 0.5\n"), run)
     proc.send_signal(signal.SIGKILL)  # no handler of its own runs
     proc.wait(10)
     assert _until(lambda: not _ours(run), 15), _ours(run)
@@ -63,7 +54,7 @@ def test_a_launcher_killed_outright_takes_its_processes_with_it(tmp_path: Path) 
 
 def test_an_interrupted_launcher_stops_everything_and_says_so(tmp_path: Path) -> None:
     run = "interrupted"
-    proc = _started(_run_file(tmp_path, run, period=0.5), run)
+    proc = _started(run_file(tmp_path, run, "[swarm]\nperiod = 0.5\n"), run)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "interrupted" in err, err

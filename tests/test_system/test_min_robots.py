@@ -6,6 +6,7 @@ TLS, started from one run file as two hosts: dias-launch for one, the test for t
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import threading
@@ -13,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import BIN, ENV
+from procs import BIN, ENV, make_certs, run_file
 
 from swarm.ports import free_ports
 
@@ -22,9 +23,7 @@ pytestmark = [pytest.mark.processes]
 
 def _run_file(tmp: Path, run: str, late: int, period: float, timeout: float = 10) -> Path:
     """paper3 trial 0, robot ``late`` on a host of its own ("late"), the rest on "base"."""
-    certs = tmp / "certs"
-    subprocess.run([str(BIN / "dias-certs"), str(certs), "--robots", "3"], check=True,
-                   capture_output=True)  # fmt: skip
+    certs = make_certs(tmp / "certs")
     field, *robots = free_ports(4)
     seed = f"tls/127.0.0.1:{field}"
     entries = "".join(
@@ -32,13 +31,7 @@ def _run_file(tmp: Path, run: str, late: int, period: float, timeout: float = 10
         f'listen = ["tls/127.0.0.1:{port}"]\nconnect = ["{seed}"]\n'
         for i, port in enumerate(robots)
     )
-    text = f"""run = "{run}"
-out = "{tmp / "out"}"
-certs = "{certs}"
-[scenario]
-set = "paper3"
-trial = 0
-[swarm]
+    body = f"""[swarm]
 start_timeout = {timeout}
 min_robots = 2
 period = {period}
@@ -50,9 +43,7 @@ listen = ["{seed}"]
 host = "base"
 connect = ["{seed}"]
 {entries}"""
-    path = tmp / "run.toml"
-    path.write_text(text)
-    return path
+    return run_file(tmp, run, body, certs)
 
 
 def _launch_base(rf: Path) -> subprocess.Popen:
@@ -133,6 +124,7 @@ def test_a_robot_held_back_40_s_joins_the_swarm_that_went_on_without_it(late_sta
     result = json.loads((tmp / "out" / "result.json").read_text())
     assert result["all_found"]
     [missing] = result["robots_missing"]
-    assert missing["robot"] == 2 and missing["joined_at"] >= 40  # 0.5 s a step, from 10 s
+    back = re.search(r"rejoined after iteration (\d+)", own)
+    assert missing["robot"] == 2 and back and missing["joined_at"] == int(back.group(1)) > 0
     assert result["robots_lost"] == [] and result["robots_rejoined"] == []
     assert len(result["trajectories"][2]) > 1  # it moved once it was in
