@@ -60,6 +60,9 @@ class Inbox:
         self._collected: dict[Key, frozenset[int]] = {}  # key -> peers that gather waited on
         self._waiters: dict[Key, set[asyncio.Event]] = {}
         self._latest_t: int | None = None
+        self.clock: Callable[[], float] | None = None
+        """What the deadlines are measured by (None: the event loop's time); a transport
+        may stop it while the simulated world is away (swarm.transports.zenoh)."""
 
     # ------------------------------------------------------------------ intake
 
@@ -166,8 +169,8 @@ class Inbox:
         key = (kind, t, r)
         wanted = frozenset(peers) - {self.owner}
         self._advance(t)
-        loop = asyncio.get_running_loop()
-        start = loop.time()
+        clock = self.clock or asyncio.get_running_loop().time
+        start = clock()
         deadline = start + max(0.0, timeout)
         give_up = {
             p: min(deadline, start + max(0.0, (patience or {}).get(p, timeout))) for p in wanted
@@ -181,7 +184,7 @@ class Inbox:
                 event.clear()
                 bucket = self._buckets.get(key, {})
                 live = None if alive is None else alive()
-                now = loop.time() if waited else start
+                now = clock() if waited else start
                 for p in wanted - cost.keys():
                     heard = p in bucket or (live is not None and p not in live)
                     if heard or now >= give_up[p]:

@@ -3,22 +3,17 @@
 Same interface and same receive path (:class:`swarm.link.endpoint.Endpoint`) as
 the memory bus; what differs is only how bytes travel:
 
-* publishes are Zenoh puts on ``swarm.wire.keys.topic`` with congestion control
-  BLOCK (nothing is dropped silently by a full queue) and ``express`` (sent at
-  once, not batched: the swarm runs in lockstep);
-* the robot subscribes to the kinds it consumes, samples only when addressed
-  to it; Zenoh's callback threads hand the bytes to the event loop through a
-  bounded :class:`~swarm.net.zsession.Intake` (a message over its kind's size cap,
-  or one arriving while too much waits, is dropped unread and counted), and the
-  receive path checks each message against the key it came on;
-* peers are known from liveliness tokens, not from a list; a vanished token
-  wakes every pending collect, so nobody waits for a dead robot;
-* field requests are Zenoh queries on the robot's own request key
-  (``field/<kind>/<id>``, the only one its certificate may query), completed
-  from Zenoh's reply callbacks into an asyncio future;
-* joining (``async with``) opens the session, declares the subscriptions,
-  checks that no live process holds our id, and only then declares our
-  liveliness token; leaving undeclares everything and closes the session.
+* publishes are Zenoh puts on ``swarm.wire.keys.topic``, congestion control BLOCK
+  (nothing dropped silently by a full queue) and ``express`` (sent at once);
+* the robot subscribes to the kinds it consumes, samples only those for it; Zenoh's
+  threads hand the bytes to the loop through a bounded :class:`~swarm.net.zsession.Intake`
+  (over its kind's size cap, or while too much waits: dropped unread, counted), and
+  the receive path checks each message against its key;
+* peers are known from liveliness tokens; a vanished token wakes every collect;
+* field requests are queries on the robot's own key (``field/<kind>/<id>``, the only
+  one its certificate may query); the deadlines stand still while the field is away;
+* joining (``async with``) opens the session, declares the subscriptions, checks that
+  no live process holds our id, then declares our token; leaving closes it all.
 
 As a backend module (swarm.transports): :func:`add_arguments`, :func:`open_transport`.
 """
@@ -44,6 +39,7 @@ from swarm.link.transport import (
     SwarmRunning,
     missing_parts,
 )
+from swarm.link.world_clock import WorldClock
 from swarm.net import pki
 from swarm.net.zsession import (
     ENCODING,
@@ -59,14 +55,7 @@ from swarm.net.zsession import (
 from swarm.wire import keys
 from swarm.wire.codec import encode
 from swarm.wire.geometry import Bounds
-from swarm.wire.messages import (
-    CONSENSUS,
-    PEER_KINDS,
-    REPLY_OF,
-    REQUEST_KINDS,
-    SIZE_CAPS,
-    Message,
-)
+from swarm.wire.messages import CONSENSUS, PEER_KINDS, REPLY_OF, REQUEST_KINDS, SIZE_CAPS, Message
 
 SETTLE_S = 0.2  # for subscriptions and tokens to settle; before leaving, for the last puts
 FIELD_WAIT_S = 30.0  # how long a robot waits, by default, for a field gone to come back
@@ -115,6 +104,7 @@ class ZenohTransport(Endpoint):
         # the machine is loaded, which would make a run depend on the machine's load.
         self.best_effort_gossip = best_effort_gossip
         self.field_wait = field_wait
+        self.inbox.clock = self.world_time = WorldClock(field_wait)  # stops while no field
         self._gossip: zenoh.Publisher | None = None  # best-effort, declared on first use
         self.membership = asyncio.Event()  # set on every liveliness change
 
@@ -254,6 +244,10 @@ class ZenohTransport(Endpoint):
             return
         who = keys.parse_alive(key)
         if who == "field":
+            if self.running and not put:
+                self.world_time.away()
+            elif put:
+                self.world_time.back()
             self.field_alive = put
         elif who == self.robot_id:
             self.id_taken = put and self._token is None

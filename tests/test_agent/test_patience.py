@@ -63,3 +63,51 @@ def test_a_gather_waits_for_a_peer_no_longer_than_its_patience_and_says_what_eac
     got, patience, stats = asyncio.run(main())
     assert list(got) == [2] and patience[2] == 0.0 and patience[1] >= 0.05
     assert stats.timeouts == 1  # it gave up on robot 1, long before the 30 s deadline
+
+
+def test_a_gather_does_not_give_up_while_its_clock_stands_still() -> None:
+    """The deadlines follow the inbox's clock: while it stands (a Zenoh robot's, while the
+    field is away) a slow peer is never given up; once it runs again, it is."""
+
+    async def main() -> tuple[dict, dict]:
+        inbox = Inbox(owner=0)
+        standing = [True]
+        base = asyncio.get_running_loop().time()
+        inbox.clock = lambda: base if standing[0] else asyncio.get_running_loop().time() - 0.3
+
+        async def late_peer() -> None:
+            await asyncio.sleep(0.3)  # three times its patience, on the loop's time
+            inbox.put(Message("state", 1, 0, body={}))
+            standing[0] = False
+
+        asyncio.get_running_loop().create_task(late_peer())
+        first = await inbox.gather("state", 0, 0, [1], 30.0, patience={1: 0.1})
+        second = await inbox.gather("state", 1, 0, [1], 30.0, patience={1: 0.1})
+        return first, second
+
+    first, second = asyncio.run(main())
+    assert list(first) == [1]  # heard after 0.3 s: the clock stood
+    assert second == {}  # the clock runs again: given up after its 0.1 s
+
+
+def test_the_world_clock_stands_still_while_the_field_is_away(monkeypatch) -> None:
+    """swarm.link.world_clock: away, the clock stands, for at most its limit per absence;
+    back, it runs on from where it stood.  A Zenoh robot's deadlines run on it, stopped
+    while the field's token is gone in a run."""
+    from swarm.link import world_clock
+
+    now = [100.0]
+    monkeypatch.setattr(world_clock.time, "monotonic", lambda: now[0])
+    clock = world_clock.WorldClock(limit=5.0)
+    start = clock()
+    now[0] += 1.0
+    assert clock() == start + 1.0  # the field is there: the clock runs
+    clock.away()
+    now[0] += 3.0
+    assert clock() == start + 1.0  # away 3 s: it stood
+    clock.back()
+    now[0] += 1.0
+    assert clock() == start + 2.0
+    clock.away()
+    now[0] += 8.0  # away longer than the limit: it stood 5 s of the 8
+    assert clock() == start + 5.0

@@ -113,7 +113,9 @@ def test_a_recorder_killed_mid_run_fails_the_run_loudly(tmp_path) -> None:
 
 
 def test_a_field_killed_and_restarted_is_waited_for_and_the_run_carries_on(tmp_path) -> None:
-    """SIGKILL the field at iteration 10 and start it again 1.5 s later with the same
+    """SIGKILL the field at iteration 10 and start it again 3 s later (longer than the
+    2 s a peer may cost the others per iteration: the deadlines stand still while the
+    field is away, so the robot caught waiting for it is not late) with the same
     command line: it takes up its memory file (where each robot last sensed, the ids it
     handed out), the robots wait for it and carry on, and the run ends as it would have.
     The noise is keyed by (seed, robot, iteration), so the result is the unbroken run's."""
@@ -121,7 +123,7 @@ def test_a_field_killed_and_restarted_is_waited_for_and_the_run_carries_on(tmp_p
     pid = _pid_of("dias-fieldsim --run fieldless")
     argv = Path(f"/proc/{pid}/cmdline").read_bytes().rstrip(b"\0").split(b"\0")
     os.kill(pid, signal.SIGKILL)
-    time.sleep(1.5)
+    time.sleep(3.0)
     with (out / "logs" / "field-restarted.log").open("w") as log:
         field = subprocess.Popen([a.decode() for a in argv], stderr=log, env=ENV, cwd=os.getcwd())
     try:
