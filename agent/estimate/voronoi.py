@@ -11,17 +11,29 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.spatial import QhullError, Voronoi
+from scipy.spatial import KDTree, QhullError, Voronoi
 
 from agent.estimate.grid import Grid
 
+CANDIDATES = 4
+"""Nearest robots a k-d tree proposes per grid point; the owner is chosen among them."""
+
 
 def cell_labels(grid: Grid, positions: Mapping[int, np.ndarray]) -> np.ndarray:
-    """Owner robot id of every grid point, shape (grid.n,)."""
+    """Owner robot id of every grid point, shape (grid.n,).
+
+    A k-d tree proposes each point's few nearest robots, so the cost grows as log n, not
+    n; the owner is then chosen among them by the same squared distance and the same
+    tie-break (the lower id) as a search over every robot, so the labels are that search's."""
     ids = np.array(sorted(positions))
     pos = np.array([positions[i] for i in ids], dtype=float)
-    d2 = ((grid.points[:, None, :] - pos[None, :, :]) ** 2).sum(axis=-1)
-    return ids[np.argmin(d2, axis=1)]
+    points = grid.points
+    if len(ids) <= CANDIDATES:
+        near = np.broadcast_to(np.arange(len(ids)), (len(points), len(ids)))
+    else:
+        near = np.sort(KDTree(pos).query(points, k=CANDIDATES)[1], axis=1)
+    d2 = ((points[:, None, :] - pos[near]) ** 2).sum(axis=-1)
+    return ids[near[np.arange(len(points)), np.argmin(d2, axis=1)]]
 
 
 def neighbours(grid: Grid, labels: np.ndarray, robot: int) -> frozenset[int]:

@@ -87,16 +87,30 @@ class Endpoint:
     def _receive(self, key: str, data: bytes) -> None:
         """File a payload that came on ``key``: dropped and counted if it is over its kind's
         cap, invalid, or not what its key says (forged)."""
+        self._file(*self._check(key, data))
+
+    def _check(self, key: str, data: bytes) -> tuple[int | None, Message | str]:
+        """What a payload on ``key`` is: its sender by the key, and the message, or why it
+        is refused.  It depends only on the run, the map and the team, so the memory bus
+        checks each broadcast once for all its receivers (n robots each decoding each of
+        the others' broadcasts was a cost of the simulation that grew as n squared)."""
         sender = sender_of(self.run, key, self.n_robots)
         if len(data) > SIZE_CAPS.get(kind_of(self.run, key), 0):
-            self.stats.reject(sender, "oversized")
+            return sender, "oversized"
+        try:
+            msg = decode(data, bounds=self.bounds, n_robots=self.n_robots)
+        except InvalidMessage:
+            return sender, "invalid"
+        return sender, msg if check_topic(self.run, key, msg) else "forged"
+
+    def _file(self, sender: int | None, checked: Message | str) -> None:
+        """Count a refused message against its sender, or file it for this robot."""
+        if isinstance(checked, str):
+            self.stats.reject(sender, checked)
             return
-        msg = self._decode(data, sender)
-        if msg is None:
-            return
-        if msg.sender == self.robot_id or not check_topic(self.run, key, msg):
-            # a robot never hears itself: a message in its name is someone else's
-            self.stats.reject(sender, "forged")
+        msg = checked
+        if msg.sender == self.robot_id:  # a robot never hears itself: a message in its
+            self.stats.reject(sender, "forged")  # name is someone else's
             return
         if msg.kind == JOIN:
             self._joins[msg.sender] = msg.t

@@ -109,10 +109,13 @@ class MemoryBus:
         else:
             receivers = ()
         key = topic(MEMORY_RUN, msg)
+        checked = None  # once for all: every endpoint has the same run, map and team
         for dst in receivers:
             if dst == msg.sender or msg.t > self._left.get(dst, msg.t):
                 continue
-            self._endpoints[dst]._receive(key, data)
+            endpoint = self._endpoints[dst]
+            checked = checked or endpoint._check(key, data)
+            endpoint._file(*checked)
 
 
 class MemoryTransport(Endpoint):

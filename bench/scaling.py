@@ -1,0 +1,145 @@
+"""A robot's cost against the swarm's size, on random maps of constant density.
+
+    python bench/scaling.py                          # 5, 10, 20, 50, 100 robots
+    python bench/scaling.py --robots 5,50 --profile  # and where each robot's time goes
+
+Each team of n robots searches a random map of ``--area`` m^2 per robot (the side is
+sqrt(area n)) with ``--sources`` sources per robot, starting clustered, for ``--iters``
+iterations, in process, BLAS pinned to one thread.  Prints, per size, the median over
+``--seeds`` maps of the wall time per robot-iteration (the whole in-process swarm's
+wall time over n x iterations: a robot's compute, the bus, the codec) and its ratio to
+the smallest team's; ``--plot FILE`` draws the curve.  ``--profile`` runs one more map
+per size under cProfile and prints the time per robot-iteration of each part of an
+iteration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import math
+import pstats
+import statistics
+import time
+
+from threadpoolctl import threadpool_limits
+
+from dias.sim import simulate
+from fieldsim.generate import random_scenario
+
+PARTS = {
+    "GP fit": "gp.py:fit",
+    "GP predict": "gp.py:predict",
+    "Voronoi cells": "voronoi.py:cell_labels",
+    "neighbours": "voronoi.py:neighbours",
+    "EID and I_k": "dias.py:local_coefficients",
+    "peaks": "dias.py:potential_source",
+    "ergodic control": "ergodic.py:control",
+    "seeking MPC": "mpc.py:__call__",
+    "gossip rounds": "consensus.py:average_consensus",
+    "sample hand-off": "brain.py:hand_off_samples",
+    "sources phase": "brain.py:identify_sources",
+    "codec: decode + validate": "codec.py:decode",
+    "codec: encode": "codec.py:pack_validated",
+}
+"""What the profile reports: a name, and the function whose cumulative time it is."""
+
+
+def team_map(n: int, seed: int, area: float, per_robot: float):
+    """The random map of ``n`` robots: constant area and sources per robot."""
+    side = math.sqrt(area * n)
+    sources = max(1, round(per_robot * n))
+    start = max(1.5, 0.6 * math.sqrt(n))  # robots 0.5 m apart must fit in the start disc
+    return random_scenario(sources, seed, n, map_size=side, start_cluster=start)
+
+
+def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> float:
+    """Wall seconds per robot-iteration of one run."""
+    scenario = team_map(n, seed, args.area, args.sources)
+    started = time.perf_counter()
+    result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=seed)
+    wall = time.perf_counter() - started
+    return wall / (n * result["iterations"])
+
+
+def profile(n: int, args: argparse.Namespace) -> dict[str, float]:
+    """Milliseconds per robot-iteration of each of :data:`PARTS`, one map under cProfile."""
+    scenario = team_map(n, 1000, args.area, args.sources)
+    prof = cProfile.Profile()
+    prof.enable()
+    result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=1000)
+    prof.disable()
+    stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+    per = 1e3 / (n * result["iterations"])
+    out = {}
+    for part, where in PARTS.items():
+        file, func = where.split(":")
+        cum = sum(v[3] for (f, _, name), v in stats.items() if f.endswith(file) and name == func)
+        out[part] = cum * per
+    out["total"] = sum(v[2] for v in stats.values()) * per
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--robots", default="5,10,20,50,100", help="team sizes (default %(default)s)")
+    ap.add_argument("--iters", type=int, default=20, help="iterations per run (%(default)s)")
+    ap.add_argument("--seeds", type=int, default=3, help="maps per size (%(default)s)")
+    ap.add_argument("--area", type=float, default=18.0, help="m^2 per robot (%(default)s)")
+    ap.add_argument("--sources", type=float, default=0.6, help="sources per robot (%(default)s)")
+    ap.add_argument("--policy", default="dias")
+    ap.add_argument("--profile", action="store_true", help="also where the time goes")
+    ap.add_argument("--plot", metavar="FILE", help="draw the curve to FILE (PNG)")
+    args = ap.parse_args()
+    sizes = [int(x) for x in args.robots.split(",")]
+    medians: dict[int, float] = {}
+    with threadpool_limits(limits=1):
+        print(
+            f"{args.policy}, {args.iters} iterations, {args.area:g} m^2 and "
+            f"{args.sources:g} sources per robot, median of {args.seeds} maps"
+        )
+        for n in sizes:
+            runs = [per_robot_iteration(n, seed, args) for seed in range(args.seeds)]
+            medians[n] = statistics.median(runs)
+            ratio = medians[n] / medians[sizes[0]]
+            side = math.sqrt(args.area * n)
+            print(
+                f"{n:4d} robots, {side:5.1f} m map: {1e3 * medians[n]:6.1f} ms per "
+                f"robot-iteration (x{ratio:.2f} of {sizes[0]} robots; runs "
+                + ", ".join(f"{1e3 * r:.1f}" for r in runs)
+                + ")",
+                flush=True,
+            )
+        if args.profile:
+            table = {n: profile(n, args) for n in sizes}
+            print("\nms per robot-iteration under cProfile (its overhead inflates all)")
+            print(f"{'part':26s}" + "".join(f"{n:>9d}" for n in sizes))
+            for part in [*PARTS, "total"]:
+                print(f"{part:26s}" + "".join(f"{table[n][part]:9.2f}" for n in sizes))
+    if args.plot:
+        plot(medians, args)
+
+
+def plot(medians: dict[int, float], args: argparse.Namespace) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sizes = sorted(medians)
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot(sizes, [1e3 * medians[n] for n in sizes], "o-")
+    ax.set_xscale("log")
+    ax.set_xticks(sizes, [str(n) for n in sizes])
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel(f"robots (map side sqrt({args.area:g} n) m)")
+    ax.set_ylabel("wall ms per robot-iteration")
+    ax.set_title(f"{args.policy}, in process, one BLAS thread", fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(args.plot, dpi=120)
+    print(f"wrote {args.plot}")
+
+
+if __name__ == "__main__":
+    main()
