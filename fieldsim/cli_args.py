@@ -9,16 +9,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fieldsim.generate import random_scenario
+from fieldsim.generate import DEFAULT_MAP_SIZE, DEFAULT_START_RADIUS, random_scenario
 from fieldsim.paper import SET_HELP, SETS, paper_trial
 from fieldsim.scenario import MAX_ROBOTS, Scenario
-from swarm.cliutil import OneLineParser, UsageError
+from swarm.cliutil import OneLineParser, UsageError, number
 
 __all__ = ["OneLineParser", "UsageError", "add_scenario_arguments", "load_scenario"]
 
 
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
-    """--set/--trial, --scenario, --random-sources, and --robots and --seed."""
+    """--set/--trial, --scenario, --random-sources (with --map-size, --start-radius), and
+    --robots and --seed."""
     where = p.add_argument_group("scenario (pick one; default: --set paper3 --trial 0)")
     choice = where.add_mutually_exclusive_group()
     choice.add_argument(
@@ -35,6 +36,20 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         metavar="M",
         help="a random map with M sources, generated from --seed",
+    )
+    where.add_argument(
+        "--map-size",
+        type=number(0.0, 10_000.0, above=True),
+        metavar="M",
+        help=f"a random map's side in metres (default {DEFAULT_MAP_SIZE:g}; the paper's 10 m "
+        "map holds 3-7 sources for 3 robots: keep about 18 m^2 per robot for its density)",
+    )
+    where.add_argument(
+        "--start-radius",
+        type=number(0.0, 10_000.0, above=True),
+        metavar="R",
+        help=f"a random map's robots start within R m of a random centre (default "
+        f"{DEFAULT_START_RADIUS:g}; a large team needs more, e.g. 4 for 50 robots)",
     )
     where.add_argument(
         "--trial", type=int, metavar="K", help="which trial of the set to run (default 0)"
@@ -65,6 +80,11 @@ def check_scenario_arguments(args: argparse.Namespace) -> None:
         raise UsageError(f"--random-sources must be >= 1, got {args.random_sources}")
     if args.trial is not None and (args.scenario is not None or args.random_sources is not None):
         raise UsageError("--trial only applies to --set")
+    for flag, value in (("--map-size", args.map_size), ("--start-radius", args.start_radius)):
+        if value is None:
+            continue
+        if args.random_sources is None:
+            raise UsageError(f"{flag} only applies to --random-sources")
 
 
 def load_scenario(args: argparse.Namespace) -> Scenario:
@@ -72,7 +92,13 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
     check_scenario_arguments(args)
     if args.random_sources is not None:
         n = 3 if args.robots is None else args.robots
-        return random_scenario(args.random_sources, args.seed, n_robots=n)
+        return random_scenario(
+            args.random_sources,
+            args.seed,
+            n_robots=n,
+            map_size=DEFAULT_MAP_SIZE if args.map_size is None else args.map_size,
+            start_cluster=DEFAULT_START_RADIUS if args.start_radius is None else args.start_radius,
+        )
     if args.scenario is not None:
         scenario = Scenario.load(args.scenario)
     else:

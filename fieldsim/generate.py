@@ -14,6 +14,8 @@ __all__ = ["random_scenario"]
 
 _MAX_TRIES = 10_000
 _MIN_ROBOT_GAP = 0.5
+DEFAULT_MAP_SIZE = 10.0
+DEFAULT_START_RADIUS = 1.5
 
 
 def _check_int(value: object, what: str, lo: int) -> int:
@@ -48,12 +50,12 @@ def random_scenario(
     seed: int,
     n_robots: int = 3,
     *,
-    map_size: float = 10.0,
+    map_size: float = DEFAULT_MAP_SIZE,
     min_separation: float = 2.0,
     margin: float = 1.5,
     variance_range: tuple[float, float] = (0.8, 0.97),
     weight_range: tuple[float, float] = (1.0, 1.1),
-    start_cluster: float = 1.5,
+    start_cluster: float = DEFAULT_START_RADIUS,
     noise_std: float = 0.001,
     found_radius: float = 0.4,
 ) -> Scenario:
@@ -128,5 +130,5 @@ def _cluster_starts(
             return tuple((float(p[0]), float(p[1])) for p in pts)
     raise ScenarioError(
         f"could not place {n} robot starts {_MIN_ROBOT_GAP:g} m apart within "
-        f"{radius:g} m of a centre"
+        f"{radius:g} m of a centre (a larger start radius, dias-sim --start-radius, holds them)"
     )

@@ -5,8 +5,9 @@
 - ``hard4``, ``hard6``, ``hard8``: ours, not the paper's, 4, 6 and 8 sources with some
   close together and near an edge, the team starting in a corner
   (``data/hard_scenarios.json``, made by ``fieldsim.hard``);
-- ``swarm6``, ``swarm10``: ours, larger teams whose neighbour graph is not complete, 6 robots
-  and 8 sources on a 12 m map, 10 robots and 12 sources on a 14 m map, drawn by
+- ``swarm6``, ``swarm10``, ``swarm50``: ours, larger teams whose neighbour graph is not
+  complete, 6 robots and 8 sources on a 12 m map, 10 robots and 12 sources on a 14 m map
+  (30 trials each), 50 robots and 30 sources on a 30 m map (10 trials), drawn by
   ``fieldsim.generate.random_scenario`` with trial t's seed t (a clustered start, sources
   at least 2 m apart and 1.5 m from the edges).
 
@@ -41,16 +42,33 @@ __all__ = [
 
 PAPER_SETS = ("paper3", "paper5", "paper7")
 HARD_SETS = ("hard4", "hard6", "hard8")
-SWARMS = {"swarm6": (6, 8, 12.0), "swarm10": (10, 12, 14.0)}
-"""Set name -> (robots, sources, map side in metres) of the larger-team sets."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Swarm:
+    """A larger-team set: ``trials`` random maps of ``side`` m with ``sources`` sources,
+    the ``robots`` starting within ``start_radius`` m of a random centre."""
+
+    robots: int
+    sources: int
+    side: float
+    trials: int = 30
+    start_radius: float = 1.5
+
+
+SWARMS = {
+    "swarm6": Swarm(6, 8, 12.0),
+    "swarm10": Swarm(10, 12, 14.0),
+    "swarm50": Swarm(50, 30, 30.0, trials=10, start_radius=4.0),
+}
+"""Set name -> its team, map and trials (50 robots 0.5 m apart need more than 1.5 m)."""
 SWARM_SETS = tuple(SWARMS)
-SWARM_TRIALS = 30
 SETS = PAPER_SETS + HARD_SETS + SWARM_SETS
 SET_HELP = (
     f"{', '.join(PAPER_SETS)}: the paper's (3, 5 or 7 sources); {', '.join(HARD_SETS)}: "
     "ours, harder (4, 6 or 8 sources, two of them 1.5-2.2 m apart and one 0.8-1.3 m "
     f"from an edge, the team starting in a corner); {', '.join(SWARM_SETS)}: ours, "
-    "6 robots and 8 sources or 10 robots and 12 sources on larger random maps"
+    "6 robots and 8 sources, 10 and 12, or 50 and 30 on larger random maps"
 )
 """The sets in a sentence, for --help texts."""
 
@@ -99,7 +117,7 @@ def _cases(set_name: str) -> tuple[dict[str, Any], list[tuple[list[Source], list
 def n_trials(set_name: str) -> int:
     """Number of trials in a set: source cases x robot start sets."""
     if set_name in SWARMS:
-        return SWARM_TRIALS
+        return SWARMS[set_name].trials
     _, cases = _cases(set_name)
     return len(cases) * len(cases[0][1])
 
@@ -117,8 +135,10 @@ def paper_trial(set_name: str, trial: int) -> Scenario:
         raise ScenarioError(f"trial {trial} is out of range for {set_name} (0-{total - 1})")
     name = f"{set_name}/trial{trial:02d}"
     if set_name in SWARMS:
-        robots, sources, side = SWARMS[set_name]
-        drawn = random_scenario(sources, trial, robots, map_size=side)
+        team = SWARMS[set_name]
+        drawn = random_scenario(
+            team.sources, trial, team.robots, map_size=team.side, start_cluster=team.start_radius
+        )
         return dataclasses.replace(drawn, name=name)
     top, cases = _cases(set_name)
     case, start = divmod(trial, len(cases[0][1]))
@@ -136,10 +156,10 @@ def paper_trial(set_name: str, trial: int) -> Scenario:
 def provenance(set_name: str = "paper3") -> str:
     """Where a set's scenario figures come from (the paper's: repository, files, commit)."""
     if set_name in SWARMS:
-        robots, sources, side = SWARMS[set_name]
+        team = SWARMS[set_name]
         return (
-            f"ours: fieldsim.generate.random_scenario({sources} sources, seed = trial, "
-            f"{robots} robots, map_size={side:g})"
+            f"ours: fieldsim.generate.random_scenario({team.sources} sources, seed = trial, "
+            f"{team.robots} robots, map_size={team.side:g}, start_cluster={team.start_radius:g})"
         )
     return str(_cases(set_name)[0]["provenance"])
 

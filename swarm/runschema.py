@@ -21,6 +21,8 @@ SECTIONS: dict[str, dict[str, tuple[str, str]]] = {
         "trial": ("--trial", "value"),
         "file": ("--scenario", "path"),
         "random_sources": ("--random-sources", "value"),
+        "map_size": ("--map-size", "value"),
+        "start_radius": ("--start-radius", "value"),
         "robots": ("--robots", "value"),
         "seed": ("--seed", "value"),
     },

@@ -43,7 +43,7 @@ def test_provenance_says_ours_by_which_function_and_seeds() -> None:
 
 def test_sets_and_counts() -> None:
     assert HARD_SETS == ("hard4", "hard6", "hard8")
-    assert (*PAPER_SETS, *HARD_SETS, "swarm6", "swarm10") == SETS
+    assert (*PAPER_SETS, *HARD_SETS, "swarm6", "swarm10", "swarm50") == SETS
     assert [n_trials(s) for s in HARD_SETS] == [30, 30, 30]
     with pytest.raises(ScenarioError, match=r"trial 30 is out of range for hard6 \(0-29\)"):
         paper_trial("hard6", 30)
