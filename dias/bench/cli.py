@@ -160,6 +160,14 @@ def add_run_options(group, out: str, outputs: str, figure: str) -> None:
         help="worker processes (default: all cores, here %(default)s); 1 runs in this process",
     )
     group.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the trials on a Dask distributed cluster instead: its scheduler's "
+        "address (tcp://host:8786) or scheduler file (dask scheduler --scheduler-file); "
+        "every worker needs this dias installed (pip install 'dias[cluster]').  The "
+        "records, resume and progress stay here; a dead worker's trials are run again",
+    )
+    group.add_argument(
         "--out",
         type=Path,
         default=runs_dir() / out,
@@ -172,7 +180,12 @@ def add_run_options(group, out: str, outputs: str, figure: str) -> None:
 
 
 def run_missing(
-    tasks: list[Task], out: Path, jobs: int, quiet: bool, prog: str = PROG
+    tasks: list[Task],
+    out: Path,
+    jobs: int,
+    quiet: bool,
+    prog: str = PROG,
+    scheduler: str | None = None,
 ) -> tuple[dict[str, dict], list[tuple[Task, BaseException]]] | int:
     """Run the ``tasks`` not yet recorded in ``out/trials.jsonl``; every record there by
     key, and the failures; or 130 when interrupted (what finished is kept).  Notes go to
@@ -192,7 +205,7 @@ def run_missing(
     if todo:
         with open_records(path) as sink:
             try:
-                _, failures = run_tasks(todo, jobs, sink, quiet, prog)
+                _, failures = run_tasks(todo, jobs, sink, quiet, prog, scheduler)
             except Interrupted:
                 print(
                     f"{prog}: interrupted; finished trials are kept in {path} "
@@ -222,7 +235,7 @@ def bench(args: argparse.Namespace, command: str) -> int | str:
     """Run what is missing, then write the outputs from every matching record."""
     tasks, max_iters, algorithms = make_tasks(args)
     out = make_out_dir(args.out)
-    ran = run_missing(tasks, out, args.jobs, args.quiet)
+    ran = run_missing(tasks, out, args.jobs, args.quiet, scheduler=args.scheduler)
     if isinstance(ran, int):
         return ran
     have, failures = ran

@@ -1,5 +1,6 @@
-"""Running trials: in this process or a pool of workers, largest first, each record
-written as it finishes; Ctrl-C stops the workers and keeps what finished."""
+"""Running trials: in this process, a pool of workers or a Dask cluster
+(dias.bench.cluster), largest first, each record written as it finishes; Ctrl-C stops
+the workers and keeps what finished."""
 
 from __future__ import annotations
 
@@ -74,10 +75,11 @@ class Interrupted(Exception):
 
 
 def run_tasks(
-    todo: list[Task], jobs: int, sink, quiet: bool, prog: str = PROG
+    todo: list[Task], jobs: int, sink, quiet: bool, prog: str = PROG, scheduler: str | None = None
 ) -> tuple[int, list[tuple[Task, BaseException]]]:
-    """Run ``todo`` (largest first), writing each record to ``sink`` as it finishes; return
-    the number done and the failures."""
+    """Run ``todo`` (largest first) on ``jobs`` local workers, or on the Dask cluster
+    whose scheduler is at ``scheduler``, writing each record to ``sink`` as it finishes;
+    return the number done and the failures."""
     from tqdm import tqdm
 
     todo = sorted(todo, key=lambda t: -t.expected)
@@ -92,7 +94,7 @@ def run_tasks(
         done += 1
 
     pool = None
-    if jobs > 1 and len(todo) > 1:
+    if jobs > 1 and len(todo) > 1 and scheduler is None:
         pool = ProcessPoolExecutor(
             min(jobs, len(todo)),
             mp_context=multiprocessing.get_context("spawn"),
@@ -102,7 +104,11 @@ def run_tasks(
         total=len(todo), desc=prog, unit="trial", file=sys.stderr, disable=quiet, smoothing=0.1
     )
     try:
-        if pool is None:
+        if scheduler is not None:
+            from dias.bench.cluster import run_on_cluster
+
+            failures = run_on_cluster(todo, scheduler, run_one, record, bar.update)
+        elif pool is None:
             for task in todo:
                 try:
                     rec = run_one(task)

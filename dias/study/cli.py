@@ -186,7 +186,7 @@ def _study(args, groups: dict, name: str, summarise, table, draw, line) -> int:
     ``summarise`` makes of every record, and print a ``line`` per row."""
     out = make_out_dir(args.out)
     tasks = [t for ts in groups.values() for t in ts]
-    ran = run_missing(tasks, out, args.jobs, args.quiet, PROG)
+    ran = run_missing(tasks, out, args.jobs, args.quiet, PROG, args.scheduler)
     if isinstance(ran, int):
         return ran
     have, failures = ran
