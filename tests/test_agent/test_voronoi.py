@@ -72,6 +72,30 @@ def test_ties_go_to_lower_id() -> None:
     np.testing.assert_array_equal(labels[:, mid + 1 :], 7)
 
 
+@pytest.mark.parametrize("n", [5, 12, 50, 100])
+def test_a_large_teams_cells_are_the_exhaustive_searchs(n: int) -> None:
+    """Beyond 4 robots a k-d tree proposes each point's nearest few; every point's owner
+    is still the nearest robot of all (pure Python, every point), ties to the lower id."""
+    rng = np.random.default_rng(n)
+    ids, points = rng.permutation(n), rng.uniform(0, 10, (n, 2))
+    positions = {int(i): p for i, p in zip(ids, points, strict=True)}
+    labels = cell_labels(GRID, positions)
+    assert [int(x) for x in labels] == [
+        _brute_force_owner(q.tolist(), positions) for q in GRID.points
+    ]
+
+
+def test_ties_go_to_lower_id_in_a_large_team() -> None:
+    grid = Grid(size=51)  # step 0.2: the lines x = 5 and y = 5 are on the grid
+    positions = {10 + k: np.array([3.0 + 4 * (k % 2), 1.0 + 2 * (k // 2)]) for k in range(8)}
+    labels = cell_labels(grid, positions)
+    assert [int(x) for x in labels] == [
+        _brute_force_owner(q.tolist(), positions) for q in grid.points
+    ]
+    mid = int(np.flatnonzero(np.isclose(grid.xs, 5.0))[0])
+    assert set(grid.as_image(labels)[:, mid].tolist()) == {10, 12, 14, 16}  # the lower of pairs
+
+
 def test_single_robot_owns_everything() -> None:
     labels = cell_labels(GRID, {4: np.array([2.0, 3.0])})
     np.testing.assert_array_equal(labels, 4)

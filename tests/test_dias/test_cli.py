@@ -129,6 +129,20 @@ BAD = {
     "negative seed": (lambda d: ["--seed", "-1"], "--seed"),
     "max-iters < 1": (lambda d: ["--max-iters", "0"], "--max-iters"),
     "zero random sources": (lambda d: ["--random-sources", "0"], "--random-sources"),
+    "a map size that is no number": (
+        lambda d: ["--random-sources", "3", "--map-size", "nan"],
+        "--map-size",
+    ),
+    "a negative map size": (lambda d: ["--random-sources", "3", "--map-size", "-5"], "--map-size"),
+    "a map size without a random map": (lambda d: ["--map-size", "20"], "only applies"),
+    "a start radius of zero": (
+        lambda d: ["--random-sources", "3", "--start-radius", "0"],
+        "--start-radius",
+    ),
+    "a team its start disc cannot hold": (
+        lambda d: ["--random-sources", "3", "--robots", "50", "--map-size", "30"],
+        "--start-radius",
+    ),
     "trial with a file": (lambda d: ["--scenario", "x.json", "--trial", "1"], "--trial"),
     "unknown param": (lambda d: ["-p", "nope=1"], "nope"),
     "invalid param": (lambda d: ["--param", "gp.max_iter=lots"], "gp.max_iter"),

@@ -130,3 +130,15 @@ def test_bench_table_compares_with_the_authors_on_paper_sets_only() -> None:
     rows = [line for line in beside if line.startswith("| paper3 |")]
     assert len(rows) == 1 and "50.3" in rows[0]  # the authors' DIAS on 3 sources
     assert not any(line.startswith("| hard6 |") for line in beside)
+
+
+def test_swarm50_is_fifty_robots_and_thirty_sources_on_a_30_m_map() -> None:
+    assert n_trials("swarm50") == 10
+    for trial in range(n_trials("swarm50")):
+        sc = paper_trial("swarm50", trial)
+        assert (sc.n_robots, sc.n_sources, sc.map) == (50, 30, ((0.0, 30.0), (0.0, 30.0)))
+        src = np.array([s.position for s in sc.sources])
+        starts = np.array(sc.robot_starts)
+        assert pdist(src).min() >= 2.0 and src.min() >= 1.5 and src.max() <= 28.5
+        assert pdist(starts).min() >= 0.5
+        assert pdist(starts).max() <= 8.0  # all within a 4 m disc
