@@ -11,13 +11,12 @@ One iteration, in lockstep with the peers (each phase has a deadline):
 
 1. ``measure``  the body's sample at the current position;
 2. ``state``    exchange positions, compute the Voronoi cell and neighbours;
-3. ``samples``  hand own samples lying in a peer's cell to that peer, once (or, for a
-                policy with ``share_samples = "all"``, every own sample to every peer);
+3. ``samples``  hand own samples lying in a peer's cell to that peer, once (``share_samples
+                = "all"``: every own sample to every peer);
 4. estimate     fit the GP and predict mean and spread on the grid;
 5. ``consensus`` t_c rounds of neighbour averaging of the policy's vector;
 6. decide       the policy's hybrid controller, then one step of the body;
-7. ``detect`` / ``sources``  declare found sources and merge the peers' (the body
-                confirms them);
+7. ``detect`` / ``sources``  declare found sources, merge the peers' (the body confirms);
 8. ``estimate`` publish what an observer needs (cell, GP mean, mode);
 9. ``status``   ask the experiment supervisor whether the run is over.
 """
@@ -102,6 +101,7 @@ class Brain:
         self.labels = np.full(self.grid.n, robot_id)
         self.cell = np.ones(self.grid.n, dtype=bool)
         self.neighbours: frozenset[int] = frozenset()
+        self._heard: frozenset[int] = frozenset()  # whose state this iteration's cells used
         self.mean = np.zeros(self.grid.n)
         self.std = np.zeros(self.grid.n)
         self.clock = ComputeClock()
@@ -185,6 +185,7 @@ class Brain:
             self.budget.forget(j)  # and sends its own again
         self._members = members
         got = await self.patience.collect(STATE, t, 0, members, self.settings.timeout)
+        self._heard = frozenset(got)  # whose state this robot's cells were computed from
         with self.clock:
             self.positions = {self.id: self.position}
             self.positions.update({j: np.asarray(m.body["position"]) for j, m in got.items()})
@@ -204,12 +205,11 @@ class Brain:
 
     async def hand_off_samples(self, t: int) -> None:
         """Send each own sample lying in a peer's cell to that peer, once; take theirs.
-
-        Every member gets one message per iteration, empty when nothing is due: a peer whose
-        state message we lost expects ours as usual (else it waits out its deadline).  With
-        ``share_samples = "all"`` (a centralised baseline) every own sample goes to every
-        peer, once, so all robots hold the same data."""
+        Every member gets one message per iteration, empty when nothing is due (a peer that
+        lost our state expects it as usual); ``share_samples = "all"`` (a centralised
+        baseline): every own sample to every peer, once, so all hold the same data."""
         peers = sorted(self.transport.members(t) - {self.id})
+        self._unsure: frozenset[int] = frozenset()  # peers that may see other neighbours
         if not peers:
             return
         own = np.array(self.samples.own, dtype=int)  # none yet: a sensor that did not answer
@@ -230,21 +230,18 @@ class Brain:
         await self._exchange_samples(t, peers, outgoing)
 
     async def _exchange_samples(self, t: int, peers: list[int], outgoing: dict) -> None:
+        """Each also says if the sender had every peer's state (else its cells are larger)."""
+        complete = self._heard >= set(peers)
         for j in peers:
             idx = outgoing[j]
-            await self.transport.publish(
-                Message(
-                    SAMPLES,
-                    self.id,
-                    t,
-                    to=j,
-                    body={
-                        "points": [self.samples.points[i] for i in idx],
-                        "values": [self.samples.values[i] for i in idx],
-                    },
-                )
-            )
+            body = {
+                "points": [self.samples.points[i] for i in idx],
+                "values": [self.samples.values[i] for i in idx],
+                "complete": complete,
+            }
+            await self.transport.publish(Message(SAMPLES, self.id, t, to=j, body=body))
         got = await self.patience.collect(SAMPLES, t, 0, peers, self.settings.timeout)
+        self._unsure = frozenset(j for j in peers if not (j in got and got[j].body.get("complete")))
         with self.clock:
             for msg in got.values():
                 if not self.budget.accept(msg):
@@ -287,6 +284,8 @@ class Brain:
         rounds = self.settings.consensus_rounds
         if rounds == 0:
             return local
+        # to whoever may count it a neighbour: its own, and any whose view may differ
+        unheard = self.transport.alive() - self._heard - {self.id}
         return await average_consensus(
             self.patience,
             t,
@@ -296,6 +295,7 @@ class Brain:
             self.settings.gossip_timeout or self.settings.timeout,
             weighting=self.settings.consensus_weights,
             bounds=self._gossip_bounds(local.size),
+            to=self.neighbours | unheard | self._unsure,
         )
 
     def _gossip_bounds(self, size: int) -> np.ndarray:

@@ -1,8 +1,9 @@
 """Multi-round average consensus (Metropolis gossip) over any Transport.
 
-Each round r = 1..rounds every robot broadcasts its *current* value (the result of round
-r-1, not its original value: re-sending the initial value every round collapses t_c rounds
-into a single hop) and its degree, then updates
+Each round r = 1..rounds every robot sends its *current* value (the result of round r-1,
+not its original value: re-sending the initial value every round collapses t_c rounds into
+a single hop) and its degree to whoever may read it (``to``: its neighbours, and any robot
+whose view of the swarm may differ from its own), then updates
 
     x_i <- x_i + sum_{j heard} w_ij (x_j - x_i),   w_ij = 1 / (1 + max(d_i, d_j)),
 
@@ -65,6 +66,7 @@ async def average_consensus(
     round_offset: int = 0,
     weighting: Weighting = "metropolis",
     bounds: np.ndarray | None = None,
+    to: Collection[int] | None = None,
 ) -> np.ndarray:
     """Run ``rounds`` gossip rounds of iteration ``t``; return the new value.
 
@@ -73,10 +75,13 @@ async def average_consensus(
     Messages use r = round_offset + 1 .. round_offset + rounds, so several consensus phases
     can share one iteration t without their (kind, t, r) keys colliding.  ``weighting`` is
     a name in :data:`WEIGHTINGS`.  A neighbour's vector with an element beyond ``bounds``
-    (elementwise magnitudes) is implausible: dropped for that round, and counted.
+    (elementwise magnitudes) is implausible: dropped for that round, and counted.  ``to``:
+    who is sent each round's value (None: the neighbours); each reads only its own
+    neighbours', so it must include every robot that counts this one a neighbour.
     """
     me = transport.robot_id
     nbrs = tuple(sorted(set(neighbours) - {me}))
+    recipients = nbrs if to is None else tuple(sorted(set(to) - {me}))
     degree = len(nbrs)
     x = np.array(value, dtype=np.float64)  # copy: the caller's array is never modified
     shape, size = x.shape, x.size
@@ -84,7 +89,8 @@ async def average_consensus(
     for k in range(1, rounds + 1):
         r = round_offset + k
         body = {"values": pack_array(x), "degree": degree}
-        await transport.publish(Message(CONSENSUS, sender=me, t=t, r=r, body=body))
+        for j in recipients:
+            await transport.publish(Message(CONSENSUS, sender=me, t=t, r=r, to=j, body=body))
         got = await transport.collect(CONSENSUS, t, r, nbrs, timeout)
         heard: dict[int, np.ndarray] = {}
         for j in sorted(got):

@@ -6,7 +6,8 @@
 Each team of n robots searches a random map of ``--area`` m^2 per robot (the side is
 sqrt(area n)) with ``--sources`` sources per robot, starting clustered, for ``--iters``
 iterations, in process, BLAS pinned to one thread.  Prints, per size, the median over
-``--seeds`` maps of the wall time per robot-iteration (the whole in-process swarm's
+its maps (``--seeds``, and at least ``--robots-in-all`` robots over them: a small team's
+cost varies more from map to map) of the wall time per robot-iteration (the whole in-process swarm's
 wall time over n x iterations: a robot's compute, the bus, the codec) and its ratio to
 the smallest team's; ``--plot FILE`` draws the curve.  ``--profile`` runs one more map
 per size under cProfile and prints the time per robot-iteration of each part of an
@@ -84,7 +85,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--robots", default="5,10,20,50,100", help="team sizes (default %(default)s)")
     ap.add_argument("--iters", type=int, default=20, help="iterations per run (%(default)s)")
-    ap.add_argument("--seeds", type=int, default=3, help="maps per size (%(default)s)")
+    ap.add_argument("--seeds", type=int, default=3, help="maps per size, at least (%(default)s)")
+    ap.add_argument(
+        "--robots-in-all", type=int, default=100, help="robots over a size's maps (%(default)s)"
+    )
     ap.add_argument("--area", type=float, default=18.0, help="m^2 per robot (%(default)s)")
     ap.add_argument("--sources", type=float, default=0.6, help="sources per robot (%(default)s)")
     ap.add_argument("--policy", default="dias")
@@ -99,7 +103,8 @@ def main() -> None:
             f"{args.sources:g} sources per robot, median of {args.seeds} maps"
         )
         for n in sizes:
-            runs = [per_robot_iteration(n, seed, args) for seed in range(args.seeds)]
+            maps = max(args.seeds, math.ceil(args.robots_in_all / n))
+            runs = [per_robot_iteration(n, seed, args) for seed in range(maps)]
             medians[n] = statistics.median(runs)
             ratio = medians[n] / medians[sizes[0]]
             side = math.sqrt(args.area * n)

@@ -49,7 +49,8 @@ GONE = b'{"alive": false}'
 MAX_CHANNELS = 60_000
 """Topics one recording keeps (MCAP numbers channels with 16 bits; the viewer's are a few)."""
 MAX_SENDER_CHANNELS = 1_024
-"""``samples/<to>`` topics of one sender, for up to 1 024 robots, besides its few others
+"""Addressed topics (``samples/<to>``, ``consensus/<to>``) of one sender, for up to 512
+robots, besides its few others
 (100 000 puts on distinct keys under one robot's prefix overflowed MCAP's channel ids)."""
 MAX_SENDER_EVENTS = 32
 """``run`` events (start, finish) of one sender that are written even past its byte
@@ -66,8 +67,8 @@ MAX_TOTAL_MB = 2048
 class Admission:
     """What the recorder writes: only the run's topics (:func:`swarm.wire.keys.is_topic`)
     and liveliness keys; from any one sender at most :data:`MAX_SENDER_CHANNELS`
-    ``samples/<to>`` topics and ``kind_bytes`` bytes of each kind of message (its start
-    and finish always), and :data:`MAX_CHANNELS` topics and ``total_bytes`` in all, so that
+    addressed topics and ``kind_bytes`` bytes of each kind of message (its start and
+    finish always), and :data:`MAX_CHANNELS` topics and ``total_bytes`` in all, so that
     no sender's traffic can kill it or fill the disk (400 puts of 4 MiB made a 1.68 GB file
     in 24 s), nor crowd the others out.  Called on Zenoh's threads; what it refuses is
     counted by reason."""
@@ -80,7 +81,7 @@ class Admission:
         self.total = 0
         self._bytes: Counter[str] = Counter()
         self._events: Counter[str] = Counter()
-        self._addressed: Counter[str] = Counter()  # samples/<to> topics, per sender
+        self._addressed: Counter[str] = Counter()  # addressed topics, per sender
         self.topics = 0
         self._topics: dict[str, set[str]] = {}
         self._lock = threading.Lock()
@@ -127,7 +128,7 @@ class Admission:
 
 
 def _addressed(key: str) -> bool:
-    """``dias/<run>/robot/<id>/samples/<to>``: one topic per recipient (a run's topic or
+    """``dias/<run>/robot/<id>/<kind>/<to>``: one topic per recipient (a run's topic or
     liveliness key, so never another with 5 slashes)."""
     return key.count("/") == 5
 

@@ -41,9 +41,10 @@ _KEYS = ("map", "noise_std", "found_radius", "model", "sources", "robot_starts",
 _REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
 
 
-MAX_ROBOTS = 64
-"""Largest team: 10 robots run 2.4 iterations/s as processes on 2 cores, and the cost grows
-faster than the team, so larger teams would not finish a run here."""
+MAX_ROBOTS = 128
+"""Largest team: in process, a robot-iteration of 100 robots costs about what one of 20
+does (bench/scaling.py, docs/scaling.md); as processes every robot is one, so a machine
+holds as many as its cores keep up with."""
 MAX_NOISE = 1e3
 """Largest noise_std: the field's values are O(1); far larger noise overflows to inf."""
 MAX_NAME = 200

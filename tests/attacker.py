@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import json
 import math
 import sys
@@ -72,11 +73,12 @@ def _forgeries(run: str, me: int, t: int) -> list[tuple[str, bytes]]:
     }
     out = []
     for kind, body in bodies.items():
-        for r in range(6 if kind == "consensus" else 1):
-            msg = Message(kind, victim, t, r, body=body)
+        gossip = kind == "consensus"
+        for r, to in itertools.product(range(6 if gossip else 1), (1, 2) if gossip else (None,)):
+            msg = Message(kind, victim, t, r, to, body=body)
             data = encode(msg)
             out.append((keys.topic(run, msg), data))  # under the victim's key
-            out.append((keys.topic(run, Message(kind, me, t, r, body=body)), data))  # our key
+            out.append((keys.topic(run, Message(kind, me, t, r, to, body=body)), data))  # ours
     fake = Message("sources", victim, t, body={"ids": list(range(64)), "positions": grid})
     out.append((keys.topic(run, fake), encode(fake)))
     for to in (1, 2):
@@ -180,7 +182,7 @@ def attack(args: argparse.Namespace) -> dict:
         session.declare_subscriber(f"{keys.prefix(run)}/field/**", on_field, allowed_origin=remote)
     )
     replay = _replay(args.replay, run, me)
-    big = Message("consensus", me, 1, body={"values": b"\0" * (8 * 2**20), "degree": 1})
+    big = Message("consensus", me, 1, to=0, body={"values": b"\0" * (8 * 2**20), "degree": 1})
     ahead = Message(
         "state", me, 10**6, body={"position": (1.0, 1.0), "velocity": (0, 0), "mode": "sensing"}
     )

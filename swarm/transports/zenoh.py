@@ -5,7 +5,7 @@ the memory bus; what differs is only how bytes travel:
 
 * publishes are Zenoh puts on ``swarm.wire.keys.topic``, congestion control BLOCK
   (nothing dropped silently by a full queue) and ``express`` (sent at once);
-* the robot subscribes to the kinds it consumes, samples only those for it; Zenoh's
+* the robot subscribes to the kinds it consumes, addressed ones only for it; Zenoh's
   threads hand the bytes to the loop through a bounded :class:`~swarm.net.zsession.Intake`
   (over its kind's size cap, or while too much waits: dropped unread, counted), and
   the receive path checks each message against its key;
@@ -105,7 +105,7 @@ class ZenohTransport(Endpoint):
         self.best_effort_gossip = best_effort_gossip
         self.field_wait = field_wait
         self.inbox.clock = self.world_time = WorldClock(field_wait)  # stops while no field
-        self._gossip: zenoh.Publisher | None = None  # best-effort, declared on first use
+        self._gossip: dict[str, zenoh.Publisher] = {}  # best effort, one per recipient
         self.membership = asyncio.Event()  # set on every liveliness change
 
     # -- lifecycle ---------------------------------------------------------------
@@ -270,16 +270,17 @@ class ZenohTransport(Endpoint):
         self._check_publish(msg)
         data = encode(msg, n_robots=self.n_robots)
         if msg.kind == CONSENSUS and self.best_effort_gossip:
-            if self._gossip is None:
-                self._gossip = self.session.declare_publisher(
-                    keys.topic(self.run, msg),
+            key = keys.topic(self.run, msg)
+            if key not in self._gossip:
+                self._gossip[key] = self.session.declare_publisher(
+                    key,
                     encoding=ENCODING,
                     congestion_control=zenoh.CongestionControl.BLOCK,
                     express=True,
                     reliability=zenoh.Reliability.BEST_EFFORT,
                 )
-                self._declared.append(self._gossip)
-            self._gossip.put(data)
+                self._declared.append(self._gossip[key])
+            self._gossip[key].put(data)
         else:
             self.session.put(
                 keys.topic(self.run, msg),

@@ -4,7 +4,8 @@
 key                                         what
 ==========================================  ====================================
 ``dias/<run>/robot/<id>/state``             position and mode, every iteration
-``dias/<run>/robot/<id>/consensus``         gossip value, every iteration and round
+``dias/<run>/robot/<id>/consensus/<to>``    gossip value for ``<to>``, every iteration
+                                            and round
 ``dias/<run>/robot/<id>/samples/<to>``      samples handed to robot ``<to>``
 ``dias/<run>/robot/<id>/sources``           the sources robot ``<id>`` knows of
 ``dias/<run>/robot/<id>/estimate``          GP mean in its cell, mode (observers)

@@ -20,8 +20,7 @@ from swarm.wire.geometry import Bounds, on_map
 
 SCHEMA_VERSION = 1
 
-FIELD = -1
-"""Sender id of the field server (the simulated environment answering the requests)."""
+FIELD = -1  # the sender id of the field server (the simulated world answering requests)
 
 # Message kinds.
 STATE = "state"
@@ -61,8 +60,8 @@ REPLY_OF: dict[str, str] = {
 """Request kind -> reply kind; requests go to the field server, replies come only from it."""
 REQUEST_KINDS = frozenset(REPLY_OF)
 REPLY_KINDS = frozenset(REPLY_OF.values())
-ADDRESSED_KINDS = frozenset({SAMPLES})
-"""Kinds that must carry a recipient (``to`` is not None)."""
+ADDRESSED_KINDS = frozenset({SAMPLES, CONSENSUS})
+"""Kinds that must carry a recipient (``to``): gossip goes to those who may read it."""
 PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES, JOIN)
 """What a robot reads from its peers; estimates and run events are for observers only."""
 
@@ -147,6 +146,7 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     SAMPLES: {
         "points": FieldSpec("points"),
         "values": FieldSpec("floats", same_len="points"),
+        "complete": FieldSpec("bool", absent_ok=True),  # the sender had every peer's state
     },
     CONSENSUS: {
         "values": FieldSpec("f64bytes"),

@@ -171,7 +171,8 @@ def test_seeded_loss_deterministic_and_matches_reference() -> None:
 def test_wrong_length_neighbour_is_absent_and_counted() -> None:
     async def main() -> tuple[np.ndarray, TransportStats]:
         bus = MemoryBus(2)
-        rogue = Message("consensus", 1, 0, 1, body={"values": pack_array(np.zeros(5)), "degree": 1})
+        body = {"values": pack_array(np.zeros(5)), "degree": 1}
+        rogue = Message("consensus", 1, 0, 1, to=0, body=body)
         await bus.endpoint(1).publish(rogue)
         ep = bus.endpoint(0)
         x = await average_consensus(ep, 0, np.ones(3), [1], rounds=1, timeout=1.0)

@@ -44,7 +44,7 @@ def test_a_neighbours_extreme_gossip_is_absent_and_counted_against_it() -> None:
         bus = MemoryBus(3)
         for j, v in ((1, 1.7e308), (2, 0.5)):
             body = {"values": pack_array(np.full(3, v)), "degree": 1}
-            await bus.endpoint(j).publish(Message("consensus", j, 0, 1, body=body))
+            await bus.endpoint(j).publish(Message("consensus", j, 0, 1, to=0, body=body))
         ep = bus.endpoint(0)
         x = await average_consensus(
             ep, 0, np.ones(3), [1, 2], rounds=1, timeout=1.0, bounds=np.full(3, 2.0)

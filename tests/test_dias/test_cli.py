@@ -100,9 +100,9 @@ BAD = {
     ),
     "trial out of range": (lambda d: ["--trial", "99"], "trial 99"),
     "unknown set": (lambda d: ["--set", "paper9"], "paper9"),
-    "zero robots": (lambda d: ["--robots", "0"], "--robots must be in 1..64"),
-    "negative robots": (lambda d: ["--robots", "-2"], "--robots must be in 1..64"),
-    "too many robots": (lambda d: ["--random-sources", "3", "--robots", "1000"], "1..64"),
+    "zero robots": (lambda d: ["--robots", "0"], "--robots must be in 1..128"),
+    "negative robots": (lambda d: ["--robots", "-2"], "--robots must be in 1..128"),
+    "too many robots": (lambda d: ["--random-sources", "3", "--robots", "1000"], "1..128"),
     "noise that overflows": (
         lambda d: ["--scenario", str(_scenario_file(d, noise_std=1e308))],
         "'noise_std' must be in [0, 1000]",

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections import Counter
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import pytest
@@ -52,6 +52,7 @@ def test_report_equals_the_live_result(recorded: dict) -> None:
 
 def test_recording_holds_every_published_message(recorded: dict) -> None:
     kinds: Counter[str] = Counter()
+    gossip: defaultdict[tuple[int, int, int], set[int]] = defaultdict(set)  # (from, t, r) -> to
     finish = {}
     for topic, data, _, encoding in read_mcap(recorded["rec"]):
         if not topic.startswith("dias/"):  # the viewer's channels (tests/test_view_recording)
@@ -59,6 +60,8 @@ def test_recording_holds_every_published_message(recorded: dict) -> None:
         assert encoding == "msgpack"
         msg = decode(data)
         kinds[msg.kind] += 1
+        if msg.kind == "consensus":
+            gossip[msg.sender, msg.t, msg.r].add(msg.to)
         if msg.kind == "run" and msg.body["event"] == "finish":
             finish[msg.sender] = run_event_info(msg)
         assert topic.startswith("dias/paper3-trial00-s0/")
@@ -68,9 +71,11 @@ def test_recording_holds_every_published_message(recorded: dict) -> None:
         "sources": n * ITERS,
         "estimate": n * ITERS,
         "samples": n * (n - 1) * ITERS,  # to each peer, every iteration (possibly empty)
-        "consensus": n * ITERS * Settings().consensus_rounds,
+        "consensus": sum(map(len, gossip.values())),  # to each neighbour (3: all of them)
         "run": 1 + n + n,  # scenario, a start and a finish per robot
     }
+    assert len(gossip) == n * ITERS * Settings().consensus_rounds  # every robot, every round
+    assert all(k[0] not in to for k, to in gossip.items())
     assert {i: f["iterations"] for i, f in finish.items()} == dict.fromkeys(range(n), ITERS)
     published = sum(f["stats"]["published"] for f in finish.values())
     assert published == kinds.total() - kinds["run"]

@@ -54,7 +54,7 @@ def test_round_trip_bit_exact_floats() -> None:
         assert struct.pack("<d", a) == struct.pack("<d", b)
     assert got.body["points"][0] == (0.1 + 0.2, 0.1 + 0.2)
     arr = np.array(tricky)
-    cons = Message("consensus", 0, 1, 2, body={"values": pack_array(arr), "degree": 3})
+    cons = Message("consensus", 0, 1, 2, 1, body={"values": pack_array(arr), "degree": 3})
     back = unpack_array(decode(encode(cons)).body["values"], n=len(tricky))
     assert back.tobytes() == arr.tobytes()
 
@@ -157,10 +157,11 @@ HOSTILE = [
     envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0]}),  # not addressed
     envelope(kind="samples", to=2, body={"points": [[1, 1]], "values": [1.0, 2.0]}),
     envelope(kind="samples", to=2, body={"points": [[1, 1]] * 70_000, "values": [1.0] * 70_000}),
-    envelope(kind="consensus", body={"values": b"\x00" * 9, "degree": 1}),
-    envelope(kind="consensus", body={"values": pack_array(np.array([np.inf])), "degree": 1}),
-    envelope(kind="consensus", body={"values": [1.0], "degree": 1}),
-    envelope(kind="consensus", body={"values": b"", "degree": -1}),
+    envelope(kind="consensus", body={"values": b"", "degree": 1}),  # not addressed
+    envelope(kind="consensus", to=2, body={"values": b"\x00" * 9, "degree": 1}),
+    envelope(kind="consensus", to=2, body={"values": pack_array(np.array([np.inf])), "degree": 1}),
+    envelope(kind="consensus", to=2, body={"values": [1.0], "degree": 1}),
+    envelope(kind="consensus", to=2, body={"values": b"", "degree": -1}),
     envelope(kind="sources", body={"ids": [-1], "positions": [[1, 1]]}),
     envelope(kind="measure_reply", body={"value": 1.0}),  # reply not from the field server
     envelope(**{"kind": "status_reply", "from": FIELD, "body": {"all_found": 1}}),

@@ -93,7 +93,7 @@ def test_lost_message_does_not_block_collect() -> None:
     async def main() -> None:
         bus = MemoryBus(3, loss=LossModel(p=1.0))
         await bus.endpoint(1).publish(
-            Message("consensus", 1, 0, 1, body={"values": b"", "degree": 1})
+            Message("consensus", 1, 0, 1, 0, body={"values": b"", "degree": 1})
         )
         await bus.endpoint(2).publish(state(2))
         got = await bus.endpoint(0).collect("consensus", 0, 1, [1], timeout=5.0)
