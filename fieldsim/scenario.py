@@ -42,9 +42,9 @@ _REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
 
 
 MAX_ROBOTS = 128
-"""Largest team: in process, a robot-iteration of 100 robots costs about what one of 20
-does (bench/scaling.py, docs/scaling.md); as processes every robot is one, so a machine
-holds as many as its cores keep up with."""
+"""Largest team: measured to 100 robots (in process a robot-iteration costs 22 ms there,
+11 ms with 5 robots: bench/scaling.py, docs/scaling.md); as processes every robot is
+one, so a machine holds as many as its cores keep up with."""
 MAX_NOISE = 1e3
 """Largest noise_std: the field's values are O(1); far larger noise overflows to inf."""
 MAX_NAME = 200
