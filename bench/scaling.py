@@ -100,7 +100,8 @@ def main() -> None:
     with threadpool_limits(limits=1):
         print(
             f"{args.policy}, {args.iters} iterations, {args.area:g} m^2 and "
-            f"{args.sources:g} sources per robot, median of {args.seeds} maps"
+            f"{args.sources:g} sources per robot, median over at least "
+            f"{args.seeds} maps and {args.robots_in_all} robots a size"
         )
         for n in sizes:
             maps = max(args.seeds, math.ceil(args.robots_in_all / n))
@@ -110,7 +111,7 @@ def main() -> None:
             side = math.sqrt(args.area * n)
             print(
                 f"{n:4d} robots, {side:5.1f} m map: {1e3 * medians[n]:6.1f} ms per "
-                f"robot-iteration (x{ratio:.2f} of {sizes[0]} robots; runs "
+                f"robot-iteration (x{ratio:.2f} of {sizes[0]} robots; {len(runs)} maps: "
                 + ", ".join(f"{1e3 * r:.1f}" for r in runs)
                 + ")",
                 flush=True,
