@@ -44,7 +44,7 @@ from agent.patience import Patience
 from agent.peer_checks import SampleBudget, adopt_backed, new_claims
 from agent.policy import Decision, Model, Policy
 from agent.robot_view import BrainView
-from agent.samples import SampleSet
+from agent.samples import SampleSet, handed_to
 from agent.settings import Settings
 from swarm.link.transport import Transport
 from swarm.wire.geometry import Bounds
@@ -205,9 +205,10 @@ class Brain:
 
     async def hand_off_samples(self, t: int) -> None:
         """Send each own sample lying in a peer's cell to that peer, once; take theirs.
-        Every member gets one message per iteration, empty when nothing is due (a peer that
-        lost our state expects it as usual); ``share_samples = "all"`` (a centralised
-        baseline): every own sample to every peer, once, so all hold the same data."""
+        One message to every member each iteration, each sample labelled with the peer it
+        is for (``owners``), so that a peer knows whom to wait for and a swarm of n robots
+        publishes n messages, not n^2; ``share_samples = "all"`` (a centralised baseline):
+        every own sample to every peer, once, so all hold the same data."""
         peers = sorted(self.transport.members(t) - {self.id})
         self._unsure: frozenset[int] = frozenset()  # peers that may see other neighbours
         if not peers:
@@ -222,32 +223,31 @@ class Brain:
                 pts = self.samples.X[own]
                 owner = np.array(ids)[np.argmin(((pts[:, None, :] - pos[None]) ** 2).sum(-1), 1)]
                 due = {j: own[owner == j] for j in peers}
-        outgoing = {}
+        outgoing: list[tuple[int, int]] = []  # (peer, sample index), by peer
         for j in peers:
             sent = self.samples.sent.setdefault(j, set())
-            outgoing[j] = [int(i) for i in due[j] if int(i) not in sent]
-            sent.update(outgoing[j])
+            fresh = [int(i) for i in due[j] if int(i) not in sent]
+            sent.update(fresh)
+            outgoing.extend((j, i) for i in fresh)
         await self._exchange_samples(t, peers, outgoing)
 
-    async def _exchange_samples(self, t: int, peers: list[int], outgoing: dict) -> None:
-        """Each also says if the sender had every peer's state (else its cells are larger)."""
-        complete = self._heard >= set(peers)
-        for j in peers:
-            idx = outgoing[j]
-            body = {
-                "points": [self.samples.points[i] for i in idx],
-                "values": [self.samples.values[i] for i in idx],
-                "complete": complete,
-            }
-            await self.transport.publish(Message(SAMPLES, self.id, t, to=j, body=body))
+    async def _exchange_samples(self, t: int, peers: list[int], outgoing: list) -> None:
+        """It also says if the sender had every peer's state (else its cells are larger)."""
+        body = {
+            "points": [self.samples.points[i] for _, i in outgoing],
+            "values": [self.samples.values[i] for _, i in outgoing],
+            "owners": [j for j, _ in outgoing],
+            "complete": self._heard >= set(peers),
+        }
+        await self.transport.publish(Message(SAMPLES, self.id, t, body=body))
         got = await self.patience.collect(SAMPLES, t, 0, peers, self.settings.timeout)
         self._unsure = frozenset(j for j in peers if not (j in got and got[j].body.get("complete")))
         with self.clock:
             for msg in got.values():
-                if not self.budget.accept(msg):
+                points, values = handed_to(self.id, msg.body)
+                if not self.budget.accept(msg.sender, msg.t, values):
                     continue
-                body = msg.body
-                for k, (p, v) in enumerate(zip(body["points"], body["values"], strict=True)):
+                for k, (p, v) in enumerate(zip(points, values, strict=True)):
                     self.samples.add(np.asarray(p), v, own=False, key=(msg.t, msg.sender, k))
 
     def estimate(self) -> None:

@@ -51,17 +51,17 @@ class SampleBudget:
     def _in_range(self, values) -> bool:
         return self.range[0] <= min(values) and max(values) <= self.range[1]
 
-    def accept(self, msg: Message) -> bool:
-        """Whether a samples message is plausible; if so it is charged to its sender."""
-        values = msg.body["values"]
-        used = self._received.get(msg.sender, 0)
-        ok = used + len(values) <= msg.t + 1
+    def accept(self, peer: int, t: int, values: list[float]) -> bool:
+        """Whether the samples ``peer`` handed this robot at iteration ``t`` are plausible;
+        if so they are charged to it."""
+        used = self._received.get(peer, 0)
+        ok = used + len(values) <= t + 1
         if ok and self.range is not None and values:
             ok = self._in_range(values)
         if not ok:
-            self.stats.reject(msg.sender, "implausible")
+            self.stats.reject(peer, "implausible")
             return False
-        self._received[msg.sender] = used + len(values)
+        self._received[peer] = used + len(values)
         return True
 
 

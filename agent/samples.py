@@ -38,3 +38,10 @@ class SampleSet:
     @property
     def y(self) -> np.ndarray:
         return np.array(self.values, dtype=float)
+
+
+def handed_to(robot: int, body: dict) -> tuple[list, list]:
+    """The points and values of a samples message that are for ``robot`` (a sender hands
+    each sample to one owner, or to every peer when all data is shared)."""
+    mine = [k for k, j in enumerate(body["owners"]) if j == robot]
+    return [body["points"][k] for k in mine], [body["values"][k] for k in mine]

@@ -49,7 +49,7 @@ GONE = b'{"alive": false}'
 MAX_CHANNELS = 60_000
 """Topics one recording keeps (MCAP numbers channels with 16 bits; the viewer's are a few)."""
 MAX_SENDER_CHANNELS = 1_024
-"""Addressed topics (``samples/<to>``, ``consensus/<to>``) of one sender, for up to 512
+"""Addressed topics (``consensus/<to>``) of one sender, for up to 512
 robots, besides its few others
 (100 000 puts on distinct keys under one robot's prefix overflowed MCAP's channel ids)."""
 MAX_SENDER_EVENTS = 32

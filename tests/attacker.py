@@ -81,11 +81,10 @@ def _forgeries(run: str, me: int, t: int) -> list[tuple[str, bytes]]:
             out.append((keys.topic(run, Message(kind, me, t, r, to, body=body)), data))  # ours
     fake = Message("sources", victim, t, body={"ids": list(range(64)), "positions": grid})
     out.append((keys.topic(run, fake), encode(fake)))
-    for to in (1, 2):
-        samples = {"points": [(5.0, 5.0)], "values": [1e200]}
-        msg = Message("samples", victim, t, to=to, body=samples)
-        out.append((keys.topic(run, msg), encode(msg)))
-        out.append((keys.topic(run, Message("samples", me, t, to=to, body=samples)), encode(msg)))
+    samples = {"points": [(5.0, 5.0)] * 2, "values": [1e200] * 2, "owners": [1, 2]}
+    msg = Message("samples", victim, t, body=samples)
+    out.append((keys.topic(run, msg), encode(msg)))
+    out.append((keys.topic(run, Message("samples", me, t, body=samples)), encode(msg)))
     return out
 
 
@@ -238,13 +237,12 @@ def lie(args: argparse.Namespace) -> dict:
     deadline = time.monotonic() + args.duration
     while time.monotonic() < deadline:
         t = latest[0]
-        for to in (0, 2):
-            for ahead in (1, 2):
-                point = tuple(float(v) for v in rng.uniform(0.5, 9.5, 2))
-                body = {"points": [point], "values": [1.0]}
-                msg = Message("samples", me, t + ahead, to=to, body=body)
-                session.put(keys.topic(run, msg), encode(msg))
-                sent += 1
+        for ahead in (1, 2):
+            points = [tuple(float(v) for v in rng.uniform(0.5, 9.5, 2)) for _ in (0, 2)]
+            body = {"points": points, "values": [1.0, 1.0], "owners": [0, 2]}
+            msg = Message("samples", me, t + ahead, body=body)
+            session.put(keys.topic(run, msg), encode(msg))
+            sent += 1
         time.sleep(0.01)
     sub.undeclare()
     session.close()

@@ -13,7 +13,8 @@ send nothing else), as a broken sensor, a bug or a hostile holder of its key wou
 ``fake-sources``   declares ids 0, 1, 2 at (0.5, 0.5) and 64 made-up ids
 ``gossip-extreme`` every gossip value +-1.7e308, alternating by round
 ``sample-extreme`` every sample handed over is 1e300
-``sample-flood``   30 000 samples in every samples message of its first 20 iterations
+``sample-flood``   15 000 samples for each peer in every samples message of its first 20
+                   iterations
 ``stall``          holds its token and publishes nothing
 ``slow-walk``      waits 2.2 s before each message
 ``key-flood``      100 000 one-byte puts on distinct keys under its own prefix
@@ -174,11 +175,16 @@ class FaultyTransport(base.ZenohTransport):
             msg = replace(msg, body={**msg.body, "values": pack_array(values)})
             self._note("extreme gossip")
         elif "sample-flood" in f and msg.kind == SAMPLES and flood and msg.t < 20:
-            msg = replace(msg, body={"points": [self._where] * 30_000, "values": [0.1] * 30_000})
+            owners = [j for j in range(self.n_robots) if j != self.robot_id] * 15_000
+            body = {"points": [self._where] * len(owners), "values": [0.1] * len(owners)}
+            msg = replace(msg, body={**body, "owners": owners})  # 15 000 for each peer
             self._note("flooding samples")
         elif "sample-extreme" in f and msg.kind == SAMPLES:
-            points = list(msg.body["points"]) or [self._where]
-            msg = replace(msg, body={"points": points, "values": [1e300] * len(points)})
+            peers = [j for j in range(self.n_robots) if j != self.robot_id]
+            owners = list(msg.body["owners"]) or peers
+            points = list(msg.body["points"]) or [self._where] * len(owners)
+            body = {"points": points, "values": [1e300] * len(points), "owners": owners}
+            msg = replace(msg, body=body)
             self._note("extreme samples")
         elif "fake-start" in f and msg.kind == RUN and msg.body["event"] == "start":
             genuine = RunInputs.from_dict(run_event_info(msg))

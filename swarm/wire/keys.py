@@ -6,7 +6,8 @@ key                                         what
 ``dias/<run>/robot/<id>/state``             position and mode, every iteration
 ``dias/<run>/robot/<id>/consensus/<to>``    gossip value for ``<to>``, every iteration
                                             and round
-``dias/<run>/robot/<id>/samples/<to>``      samples handed to robot ``<to>``
+``dias/<run>/robot/<id>/samples``           samples handed to peers, each labelled
+                                            with the robot it is for
 ``dias/<run>/robot/<id>/sources``           the sources robot ``<id>`` knows of
 ``dias/<run>/robot/<id>/estimate``          GP mean in its cell, mode (observers)
 ``dias/<run>/robot/<id>/run``               start and finish of robot ``<id>``

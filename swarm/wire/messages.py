@@ -58,9 +58,8 @@ REPLY_OF: dict[str, str] = {
     LOCATE: LOCATE_REPLY,
 }
 """Request kind -> reply kind; requests go to the field server, replies come only from it."""
-REQUEST_KINDS = frozenset(REPLY_OF)
-REPLY_KINDS = frozenset(REPLY_OF.values())
-ADDRESSED_KINDS = frozenset({SAMPLES, CONSENSUS})
+REQUEST_KINDS, REPLY_KINDS = frozenset(REPLY_OF), frozenset(REPLY_OF.values())
+ADDRESSED_KINDS = frozenset({CONSENSUS})
 """Kinds that must carry a recipient (``to``): gossip goes to those who may read it."""
 PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES, JOIN)
 """What a robot reads from its peers; estimates and run events are for observers only."""
@@ -146,6 +145,7 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     SAMPLES: {
         "points": FieldSpec("points"),
         "values": FieldSpec("floats", same_len="points"),
+        "owners": FieldSpec("ints", min=0, same_len="points"),  # whom each sample is for
         "complete": FieldSpec("bool", absent_ok=True),  # the sender had every peer's state
     },
     CONSENSUS: {

@@ -13,28 +13,24 @@ from agent.consensus import average_consensus
 from agent.peer_checks import SampleBudget, adopt_backed, new_claims
 from agent.policies.dias import DiasPolicy
 from agent.policy import Decision
+from agent.samples import handed_to
 from swarm.link.memory import MemoryBus
 from swarm.link.transport import TransportStats
 from swarm.wire.messages import Message, pack_array
 
 
-def samples(sender: int, t: int, values: list[float]) -> Message:
-    points = [(1.0, 1.0)] * len(values)
-    return Message("samples", sender, t, to=0, body={"points": points, "values": values})
-
-
 def test_a_sample_beyond_the_sensors_range_or_a_robots_pace_is_dropped_and_counted() -> None:
     stats = TransportStats()
     budget = SampleBudget((-0.1, 0.3), stats)
-    assert budget.accept(samples(1, 0, [0.2]))  # one sample by iteration 0
-    assert not budget.accept(samples(1, 1, [1e300]))  # beyond the range
-    assert not budget.accept(samples(1, 1, [0.1, 0.1]))  # 3 samples by iteration 1
-    assert budget.accept(samples(1, 1, [0.1]))
-    assert not budget.accept(samples(2, 5, [0.0] * 30_000))  # the flood of 30 000 samples
-    assert budget.accept(samples(2, 5, [0.0] * 6))
+    assert budget.accept(1, 0, [0.2])  # one sample by iteration 0
+    assert not budget.accept(1, 1, [1e300])  # beyond the range
+    assert not budget.accept(1, 1, [0.1, 0.1])  # 3 samples by iteration 1
+    assert budget.accept(1, 1, [0.1])
+    assert not budget.accept(2, 5, [0.0] * 30_000)  # the flood of 30 000 samples
+    assert budget.accept(2, 5, [0.0] * 6)
     assert stats.implausible == 3 and stats.by_sender == {1: 2, 2: 1}
     budget.forget(1)  # robot 1 back from a restart sends its own afresh
-    assert budget.accept(samples(1, 2, [0.0] * 3))
+    assert budget.accept(1, 2, [0.0] * 3)
 
 
 def test_a_neighbours_extreme_gossip_is_absent_and_counted_against_it() -> None:
@@ -119,3 +115,19 @@ def test_refused_measurements_never_end_a_robot(monkeypatch) -> None:
     refused = [r["traffic"][str(i)]["refused"] for i in range(3)]
     assert all(n >= 8 for n in refused), refused  # the premise: refusals happened
     assert r["iterations_run"] == 12 and not r["all_found"]
+
+
+def test_a_robot_takes_only_the_samples_labelled_for_it() -> None:
+    """One samples message goes to every peer; a sample is for its owner alone, and what a
+    sender labels for others costs the receiver's budget nothing."""
+    body = {
+        "points": [(1.0, 1.0), (2.0, 2.0), (3.0, 3.0), (4.0, 4.0)],
+        "values": [0.1, 0.2, 0.3, 0.4],
+        "owners": [2, 0, 2, 1],
+    }
+    assert handed_to(2, body) == ([(1.0, 1.0), (3.0, 3.0)], [0.1, 0.3])
+    assert handed_to(0, body) == ([(2.0, 2.0)], [0.2])
+    assert handed_to(3, body) == ([], [])
+    budget = SampleBudget(None, TransportStats())
+    assert budget.accept(5, 1, handed_to(2, body)[1])  # 2 by iteration 1: the pace allows it
+    assert not budget.accept(5, 1, handed_to(2, {**body, "owners": [2] * 4})[1])

@@ -175,7 +175,7 @@ def test_no_senders_traffic_kills_the_recorder_or_passes_its_caps(tmp_path: Path
             for _ in range(2):
                 put(f"dias/{RUN}/robot/2/estimate", big)  # 1 written: 3 MB in all
             for to in range(12_000):
-                put(f"dias/{RUN}/robot/1/samples/{to}", b"x")
+                put(f"dias/{RUN}/robot/1/consensus/{to}", b"x")
             for k in range(500):
                 put(f"dias/{RUN}/robot/1/odd/{k}", b"x")
             time.sleep(2.0)

@@ -45,11 +45,9 @@ def envelope(**over: object) -> bytes:
 
 def test_round_trip_bit_exact_floats() -> None:
     tricky = [0.1 + 0.2, 5e-324, 2.2250738585072014e-308 / 3, -0.0, 1e308, math.pi, -1 / 3]
-    msg = Message(
-        "samples", 2, 7, 0, to=4, body={"points": [[v, v] for v in tricky], "values": tricky}
-    )
-    got = decode(encode(msg))
-    assert got.kind == "samples" and (got.sender, got.t, got.r, got.to) == (2, 7, 0, 4)
+    body = {"points": [[v, v] for v in tricky], "values": tricky, "owners": [4] * len(tricky)}
+    got = decode(encode(Message("samples", 2, 7, 0, body=body)))
+    assert got.kind == "samples" and (got.sender, got.t, got.r, got.to) == (2, 7, 0, None)
     for a, b in zip(got.body["values"], tricky, strict=True):
         assert struct.pack("<d", a) == struct.pack("<d", b)
     assert got.body["points"][0] == (0.1 + 0.2, 0.1 + 0.2)
@@ -154,9 +152,14 @@ HOSTILE = [
     envelope(body={"position": [1, 2], "velocity": [0, 0], "mode": "sensing", "extra": 1}),
     envelope(body={"position": [11.0, 2.0], "velocity": [0, 0], "mode": "sensing"}),  # off map
     envelope(body={"position": [1.0, -0.1], "velocity": [0, 0], "mode": "sensing"}),  # off map
-    envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0]}),  # not addressed
-    envelope(kind="samples", to=2, body={"points": [[1, 1]], "values": [1.0, 2.0]}),
-    envelope(kind="samples", to=2, body={"points": [[1, 1]] * 70_000, "values": [1.0] * 70_000}),
+    envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0]}),  # for whom
+    envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0, 2.0], "owners": [2]}),
+    envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0], "owners": [2, 3]}),
+    envelope(kind="samples", body={"points": [[1, 1]], "values": [1.0], "owners": [-1]}),
+    envelope(
+        kind="samples",
+        body={"points": [[1, 1]] * 70_000, "values": [1.0] * 70_000, "owners": [2] * 70_000},
+    ),
     envelope(kind="consensus", body={"values": b"", "degree": 1}),  # not addressed
     envelope(kind="consensus", to=2, body={"values": b"\x00" * 9, "degree": 1}),
     envelope(kind="consensus", to=2, body={"values": pack_array(np.array([np.inf])), "degree": 1}),
@@ -188,9 +191,8 @@ def test_non_bytes_and_invalid_outgoing() -> None:
         encode(state(0, x=float("nan")))
     with pytest.raises(InvalidMessage):
         encode(Message("state", 0, 0, body={"position": [1, 2]}))
-    huge = Message(
-        "samples", 0, 0, to=1, body={"points": [[0, 0]] * 70_000, "values": [0] * 70_000}
-    )
+    body = {"points": [[0, 0]] * 70_000, "values": [0] * 70_000, "owners": [1] * 70_000}
+    huge = Message("samples", 0, 0, body=body)
     with pytest.raises(InvalidMessage):
         validate(huge)
     with pytest.raises(InvalidMessage):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
+import numpy as np
 import pytest
 from wire_helpers import BOUNDS, state
 
@@ -13,6 +14,7 @@ from swarm.link.memory import MemoryBus
 from swarm.wire.messages import (
     FIELD,
     Message,
+    pack_array,
 )
 
 # --------------------------------------------------------------------------- memory bus
@@ -33,10 +35,11 @@ def test_broadcast_addressed_and_no_self_delivery() -> None:
         assert list(await eps[2].collect("state", 1, 0, [1], timeout=1.0)) == [1]
         assert await eps[3].collect("state", 1, 0, [1], timeout=0.0) == {}
         assert eps[3].inbox.pending() == 1  # only robot 0's broadcast
-        pts = {"points": [[1, 1]], "values": [2.5]}
-        await eps[3].publish(Message("samples", 3, 1, to=0, body=pts))
-        got = await eps[0].collect("samples", 1, 0, [3], timeout=1.0)
-        assert got[3].body == {"points": ((1.0, 1.0),), "values": (2.5,)}
+        gossip = {"values": pack_array(np.array([2.5])), "degree": 1}
+        await eps[3].publish(Message("consensus", 3, 1, to=0, body=gossip))
+        got = await eps[0].collect("consensus", 1, 0, [3], timeout=1.0)
+        assert got[3].body == gossip
+        assert await eps[1].collect("consensus", 1, 0, [3], timeout=0.0) == {}
         assert eps[0].stats.published == 1 and eps[0].stats.delivered == 1
         assert sum(e.stats.delivered for e in eps) == 3 + 1 + 1
 
