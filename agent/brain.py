@@ -7,12 +7,12 @@ default, whose senses are the field server's).  The in-process swarm and the
 per-process Zenoh agent both run this class unchanged; given the same messages it
 computes the same bits.
 
-One iteration, in lockstep with the peers (each phase has a deadline):
+One iteration, in lockstep with the peers (each phase has a deadline; agent.async_brain
+has each robot at its own rate):
 
 1. ``measure``  the body's sample at the current position;
 2. ``state``    exchange positions, compute the Voronoi cell and neighbours;
-3. ``samples``  hand own samples lying in a peer's cell to that peer, once (``share_samples
-                = "all"``: every own sample to every peer);
+3. ``samples``  hand own samples lying in a peer's cell to that peer, once;
 4. estimate     fit the GP and predict mean and spread on the grid;
 5. ``consensus`` t_c rounds of neighbour averaging of the policy's vector;
 6. decide       the policy's hybrid controller, then one step of the body;
@@ -92,6 +92,7 @@ class Brain:
         )
         self.model: Model = policy.model(self.settings.gp)
         self.samples = SampleSet()
+        self.shares_all = policy.share_samples == "all"  # centralised data: all to all
         self.budget = SampleBudget(sensor_range, transport.stats)
         self.patience = Patience(transport, self.settings.peer_budget, self.settings.late_limit)
         self._bounds: np.ndarray | None = None  # on a neighbour's gossip (_gossip_bounds)
@@ -149,20 +150,24 @@ class Brain:
                 self.samples.add(self.position, value, own=True, key=(t, self.id, 0))
         await self.update_voronoi(t)
         await self.hand_off_samples(t)
+        k = self.step_of(t)
         with self.clock:
             self.estimate()
-            local = contract.local_coefficients(self.policy, self.view, t)
+            local = contract.local_coefficients(self.policy, self.view, k)
         averaged = await self.neighbour_consensus(t, local)
         with self.clock:
-            decision = contract.decide(self.policy, self.view, t, averaged)
+            decision = contract.decide(self.policy, self.view, k, averaged)
             u = self.control(decision)
         await self.move(u, decision)
         with self.clock:
-            self.policy.after_move(self.view, t, decision)
+            self.policy.after_move(self.view, k, decision)
         await self.identify_sources(t, decision)
         self.decision_ms.append(1e3 * self.clock.elapsed)
         await self.report(t, decision, averaged)
         return await self.finished(t)
+
+    def step_of(self, t: int) -> int:
+        return t  # the policy's iteration (agent.async_brain: the robot's own step count)
 
     # -- the phases --------------------------------------------------------------
     async def update_voronoi(self, t: int) -> None:
@@ -197,11 +202,6 @@ class Brain:
                 self.neighbours = delaunay_neighbours(self.positions, self.id)
             else:
                 self.neighbours = neighbours(self.grid, self.labels, self.id)
-
-    @property
-    def shares_all(self) -> bool:
-        """Whether the policy wants centralised data (every sample to every peer)."""
-        return self.policy.share_samples == "all"
 
     async def hand_off_samples(self, t: int) -> None:
         """Send each own sample lying in a peer's cell to that peer, once; take theirs.

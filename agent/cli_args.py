@@ -16,7 +16,8 @@ from agent.params import described, split_assignment
 from agent.policies import BUILTIN, POLICIES, make_policy, resolve
 from agent.policy import PolicyError
 from agent.presets import PRESETS, preset_assignments
-from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, STOPS, Settings
+from agent.schedule import parse_slowed
+from agent.settings import DEFAULT_MAX_ITERS, FOUND_RULES, STOPS, SYNCS, Settings
 from fieldsim.cli_args import UsageError
 from fieldsim.paper import paper_trial
 from fieldsim.scenario import Scenario
@@ -74,7 +75,7 @@ def policy_name(text: str) -> str:
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """--policy, --max-iters, -p/--param, --preset, --found-rule and --stop."""
+    """--policy, --max-iters, -p/--param, --preset, --found-rule, --stop and --sync."""
     run = p.add_argument_group("algorithm")
     run.add_argument(
         "--policy",
@@ -120,6 +121,13 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "default, as in the paper's experiments) or 'self' (the robots agree that nothing "
         "is left; docs/algorithm.md); same as -p stop=...",
     )
+    run.add_argument(
+        "--sync",
+        choices=SYNCS,
+        help="'lockstep' (every robot waits for its peers each iteration; the default, as in "
+        "the paper) or 'async' (each robot at its own rate on its peers' latest data, push-sum "
+        "gossip; in process only so far; docs/algorithm.md); same as -p sync=...",
+    )
 
 
 def split_params(items: list[str]) -> tuple[Assignments, Assignments]:
@@ -138,16 +146,17 @@ def split_params(items: list[str]) -> tuple[Assignments, Assignments]:
 def make_settings(
     args: argparse.Namespace, scenario: Scenario | None
 ) -> tuple[Settings, Assignments]:
-    """The robot settings and the policy's parameter overrides from -p, --found-rule and
-    --stop (a shortcut wins over the same -p), both checked now: the policy is built once
+    """The robot settings and the policy's parameter overrides from -p, --found-rule,
+    --stop and --sync (a shortcut wins over the same -p), both checked now: the policy is built once
     (with ``scenario``, which is None where the robots must not see the truth)."""
     if not 1 <= args.max_iters <= MAX_ITERATIONS:
         raise UsageError(f"--max-iters must be in [1, {MAX_ITERATIONS}], got {args.max_iters}")
     robot, policy = split_params(preset_assignments(args.preset) + list(args.param))
     if args.found_rule is not None:
         robot.append(("found_rule", args.found_rule))
-    if args.stop is not None:
-        robot.append(("stop", args.stop))
+    for name in ("stop", "sync"):
+        if getattr(args, name) is not None:
+            robot.append((name, getattr(args, name)))
     try:
         settings = Settings().with_overrides(robot)
         make_policy(args.policy, scenario, policy)
@@ -155,6 +164,9 @@ def make_settings(
         raise UsageError(str(e)) from None
     except (ValueError, TypeError) as e:
         raise UsageError(f"--param: {e}") from None
+    n = None if scenario is None else scenario.n_robots
+    if n is not None and any(r >= n for r in parse_slowed(settings.slowed)):
+        raise UsageError(f"--param: slowed names a robot beyond the team of {n} (0-{n - 1})")
     return settings, policy
 
 

@@ -180,6 +180,8 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
     if not 0 <= args.id < n:
         raise UsageError(f"--id {args.id} is out of range for a swarm of {n} robots (0-{n - 1})")
     settings, params = make_settings(args, None)  # None: a robot does not see the truth
+    if settings.sync != "lockstep":
+        raise UsageError("--sync async runs in process only so far (dias-sim, dias-bench)")
     policy = make_policy(args.policy, None, params)
     loss = make_loss(args, n)
     if args.min_robots is not None and not 1 <= args.min_robots <= n:

@@ -21,6 +21,7 @@ from typing import Any, ClassVar, Literal, get_args
 from agent.consensus import WEIGHTINGS, Weighting
 from agent.estimate.gp import GPSettings
 from agent.params import described, meaning, non_negative, one_of, parse_value, positive, whole
+from agent.schedule import parse_slowed
 
 DEFAULT_MAX_ITERS = 1000
 MAX_CONSENSUS_ROUNDS = 256
@@ -32,6 +33,8 @@ FoundRule = Literal["authors", "paper"]
 Stop = Literal["supervisor", "self"]
 Neighbours = Literal["cells", "delaunay"]
 Confirm = Literal["field", "measured"]
+Sync = Literal["lockstep", "async"]
+SYNCS = get_args(Sync)
 CONFIRMS = get_args(Confirm)
 FOUND_RULES = get_args(FoundRule)
 STOPS = get_args(Stop)
@@ -63,6 +66,10 @@ class Settings:
         "stop_radius": "self-stop: declared sources' surroundings within this are exempt (m)",
         "stop_cover": "self-stop: every point must be within this of a sample (m)",
         "stop_endgame": "self-stop: share of the cell unseen at which a robot covers the rest",
+        "sync": "lockstep (every robot waits for its peers each iteration) or async (own rates)",
+        "staleness": "async: a peer's state or sources older than this many periods are unused",
+        "slowed": "async: robots whose control period is slowed, ROBOT:FACTOR,... (e.g. 2:3)",
+        "period_spread": "async: the robots' periods spread by up to this share (drifting clocks)",
     }
 
     consensus_rounds: int = 5
@@ -100,6 +107,12 @@ class Settings:
     stop_radius: float = 0.5
     stop_cover: float = 1.5
     stop_endgame: float = 0.2
+    # lockstep (the paper's), or each robot at its own rate on its peers' latest data
+    # (agent.async_brain, agent.schedule)
+    sync: Sync = "lockstep"
+    staleness: float = 3.0
+    slowed: str = ""
+    period_spread: float = 0.1
 
     def __post_init__(self) -> None:
         one_of("settings", "found_rule", self.found_rule, FOUND_RULES)
@@ -117,6 +130,12 @@ class Settings:
         positive("settings", stop_level=self.stop_level, stop_cover=self.stop_cover)
         if not 0.0 <= self.stop_endgame <= 1.0:
             raise ValueError(f"settings: stop_endgame must be in [0, 1], got {self.stop_endgame!r}")
+        one_of("settings", "sync", self.sync, SYNCS)
+        if not (0.1 <= self.staleness <= 1000.0 and 0.0 <= self.period_spread <= 0.5):
+            raise ValueError(
+                "settings: staleness must be in [0.1, 1000], period_spread in [0, 0.5]"
+            )
+        parse_slowed(self.slowed)
         if self.found_radius is not None:
             positive("settings", found_radius=self.found_radius)
         if self.gossip_timeout is not None:

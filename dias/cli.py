@@ -319,6 +319,8 @@ def sim_main(argv: list[str] | None = None) -> int:
         settings, params = make_settings(args, scenario)
         loss = make_loss(args, scenario.n_robots)
         failures = check_failures(args, scenario.n_robots)
+        if settings.sync == "async" and any(failures):
+            raise UsageError("--kill and --restart are for lockstep runs (--sync lockstep)")
         out = out_dir(args, scenario)
         recording = None if args.record is None else open_recording(args.record)
         view = None if args.view is None else open_view(args.view, args, PROG)

@@ -84,12 +84,15 @@ class RunLog:
     """Collects the per-iteration estimates and declarations of a swarm."""
 
     def __init__(
-        self, n_robots: int, grid: Grid, truth: Scenario, by_position: bool = False
+        self, n_robots: int, grid: Grid, truth: Scenario, by_position: bool = False, ticks=1
     ) -> None:
         """``truth``: the run's scenario; a declaration counts only where its source is.
         With ``by_position`` (robots that confirm sources from their measurements, and
         number them themselves) it counts for the source within the found radius of it,
-        and one near none is a false declaration."""
+        and one near none is a false declaration.  ``ticks``: message times per iteration
+        (an asynchronous run's ticks, agent.schedule; its iteration k is the ticks
+        before (k + 1) ticks, and the swarm's estimate then each robot's latest)."""
+        self.ticks = ticks
         self.n_robots = n_robots
         self.grid = grid
         self.truth = truth
@@ -135,11 +138,16 @@ class RunLog:
 
     @property
     def iterations_run(self) -> int:
-        return 1 + max(self.estimates) if self.estimates else 0
+        return 1 + max(self.estimates) // self.ticks if self.estimates else 0
 
     def stitched_mean(self, t: int) -> np.ndarray:
-        """The swarm estimate at t: each robot's GP mean inside its own cell."""
-        return stitch(self.estimates[t], self.grid.n)
+        """The swarm estimate at iteration t: each robot's GP mean inside its own cell."""
+        if self.ticks == 1:
+            return stitch(self.estimates[t], self.grid.n)
+        latest: dict[int, Estimate] = {}
+        for tick in sorted(k for k in self.estimates if k < (t + 1) * self.ticks):
+            latest.update(self.estimates[tick])
+        return stitch(latest, self.grid.n)
 
     def result(self, scenario: Scenario, max_iters: int) -> dict:
         """The scored run: iterations, success, WRMSE curve, paths and timings."""
@@ -150,14 +158,16 @@ class RunLog:
         modes: list[list[str]] = [[] for _ in robots]
         targets: list[list] = [[] for _ in robots]
         decision_ms: list[list[float]] = [[] for _ in robots]
-        for t in range(T):
+        for t in sorted(self.estimates):
             for r, est in sorted(self.estimates[t].items()):
                 trajectories[r].append(list(est.position))
                 modes[r].append(est.mode)
                 targets[r].append(None if est.target is None else list(est.target))
                 decision_ms[r].append(est.decision_ms)
         n_sources = len(scenario.sources)
-        found_t = [self.declared[i][0] for i in range(n_sources) if i in self.declared]
+        found_t = [
+            self.declared[i][0] // self.ticks for i in range(n_sources) if i in self.declared
+        ]
         all_found = len(found_t) == n_sources
         iterations = max(found_t) + 1 if all_found else max_iters
         paths = [
@@ -173,7 +183,9 @@ class RunLog:
                 {
                     "id": i,
                     "position": list(src.position),
-                    "found_at": self.declared[i][0] + 1 if i in self.declared else None,
+                    "found_at": self.declared[i][0] // self.ticks + 1
+                    if i in self.declared
+                    else None,
                     "found_by": self.declared[i][1] if i in self.declared else None,
                 }
                 for i, src in enumerate(scenario.sources)

@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable, Mapping
 
 from threadpoolctl import threadpool_limits
 
+from agent.async_brain import AsyncBrain, async_window
 from agent.body import Body
 from agent.brain import Brain
 from agent.estimate.grid import Grid
@@ -24,12 +25,13 @@ from agent.policies import make_policy
 from agent.policy import Policy
 from agent.rejoin import JOIN_LEAD, rejoin
 from agent.runinfo import RunInputs, finish_event, start_event
+from agent.schedule import TICKS, Schedule, parse_slowed
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.mcaplog import LogClock, McapLog
 from dias.metrics import RunLog
 from dias.result import assemble_result
 from fieldsim.scenario import Scenario
-from fieldsim.service import FieldService, scenario_event
+from fieldsim.service import MAX_LEAD, FieldService, scenario_event
 from swarm.link.loss import LossModel
 from swarm.link.memory import MemoryBus, MemoryTransport
 from swarm.link.transport import SwarmIncomplete
@@ -90,8 +92,16 @@ async def run_swarm(
         factory = policy
     n = scenario.n_robots
     grid = Grid(scenario.map, settings.grid_size)
-    log = RunLog(n, grid, scenario, by_position=settings.confirm == "measured")
-    service = FieldService(scenario, seed)
+    lockstep = settings.sync == "lockstep"
+    if not lockstep and (kills or restarts):
+        raise ValueError("kills and restarts are for lockstep runs (--sync lockstep)")
+    slowed = parse_slowed(settings.slowed)
+    if any(r >= n for r in slowed):
+        raise ValueError(f"slowed: robot {max(slowed)} is not in a team of {n} (0-{n - 1})")
+    schedule = Schedule.seeded(n, seed, slowed, settings.period_spread)
+    ticks = 1 if lockstep else TICKS
+    log = RunLog(n, grid, scenario, by_position=settings.confirm == "measured", ticks=ticks)
+    service = FieldService(scenario, seed, max_lead=MAX_LEAD * ticks)
     bus_loss = loss or LossModel()
     bus = MemoryBus(n, field_handler=service.handle, loss=bus_loss, bounds=scenario.map)
     service.present = bus.alive  # a robot that left or died holds nobody's sensing back
@@ -100,16 +110,18 @@ async def run_swarm(
 
         def progress(msg: Message) -> None:
             if msg.kind == ESTIMATE and msg.sender == 0:
-                on_iteration(msg.t)
+                on_iteration(msg.t // ticks)
 
         bus.observe(progress)
     sensing = scenario.sensor_range()
 
     def brain(robot: int, position: Point, endpoint: MemoryTransport) -> Brain:
         made = None if body is None else body(robot, position, grid, endpoint, settings)
-        return Brain(
-            robot, position, scenario.map, endpoint, factory(), settings, seed, sensing, made
-        )
+        args = (robot, position, scenario.map, endpoint, factory(), settings, seed, sensing, made)
+        if lockstep:
+            return Brain(*args)
+        endpoint.inbox.window = endpoint.inbox.ahead = async_window(settings, schedule)
+        return AsyncBrain(*args, schedule=schedule)
 
     brains = [brain(i, scenario.robot_starts[i], bus.endpoint(i)) for i in range(n)]
     name = policy if isinstance(policy, str) else brains[0].policy.name
@@ -129,7 +141,10 @@ async def run_swarm(
             recorder(start_event(i, inputs))
     started = time.perf_counter()
 
-    final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, brain)
+    if lockstep:
+        final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, brain)
+    else:
+        final = await _run_async(brains, schedule, max_iters, bus)  # type: ignore[arg-type]
     for i in range(n):
         if not bus.is_alive(i):
             continue  # killed: a dead process reports nothing
@@ -201,6 +216,24 @@ async def _run_all(
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
     return final
+
+
+async def _run_async(
+    brains: list[AsyncBrain], schedule: Schedule, max_iters: int, bus: MemoryBus
+) -> dict[int, tuple[Brain, int]]:
+    """Step the robots of an asynchronous run in the order of their ticks (agent.schedule);
+    return each robot's brain and its step count.  A robot done leaves the bus."""
+    final: dict[int, tuple[Brain, int]] = {}
+    for t, i in schedule.events(max_iters * TICKS):
+        if i in final:
+            continue
+        if await brains[i].iterate(t):
+            brains[i].over = True
+            bus.leave(i, t)
+            final[i] = (brains[i], brains[i].steps)
+        if len(final) == len(brains):
+            break
+    return {b.id: final.get(b.id, (b, b.steps)) for b in brains}
 
 
 def run_name(scenario: Scenario, seed: int) -> str:

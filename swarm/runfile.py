@@ -224,11 +224,12 @@ class RunFile:
         return self._sweep("--policy", {"--max-iters", "-p"})
 
     def _sweep(self, policy_flag: str, keep: set[str]) -> list[str]:
-        """For a sweep over trials, whose scenarios are its own: the policy, the found rule
-        and stop as -p, the seed, and of [algorithm]'s other flags those in ``keep``."""
+        """For a sweep over trials, whose scenarios are its own: the policy, the found rule,
+        stop and sync as -p, the seed, and of [algorithm]'s other flags those in ``keep``."""
         algo = self.data.get("algorithm", {})
         out = [] if "policy" not in algo else [policy_flag, _text(algo["policy"])]
-        out += [t for k in ("found_rule", "stop") if k in algo for t in ("-p", f"{k}={algo[k]}")]
+        given = [k for k in ("found_rule", "stop", "sync") if k in algo]
+        out += [t for k in given for t in ("-p", f"{k}={algo[k]}")]
         seed = self.data.get("scenario", {}).get("seed")
         out += [] if seed is None else ["--seed", _text(seed)]
         tokens = self.section_tokens("algorithm")

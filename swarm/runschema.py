@@ -32,6 +32,7 @@ SECTIONS: dict[str, dict[str, tuple[str, str]]] = {
         "preset": ("--preset", "value"),
         "found_rule": ("--found-rule", "value"),
         "stop": ("--stop", "value"),
+        "sync": ("--sync", "value"),
     },
     "swarm": {
         "start_timeout": ("--start-timeout", "value"),

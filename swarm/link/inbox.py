@@ -213,6 +213,20 @@ class Inbox:
         self.stats.lost += sum(bucket.get(s) is LOST for s in wanted)
         return {s: m for s in sorted(wanted) if isinstance(m := bucket.get(s), Message)}
 
+    def heard(self, kind: str, t: int) -> list[Message]:
+        """Every stored message of ``kind`` (round 0) sent before ``t``, oldest first, and
+        stored entries older than ``t`` minus the window purged: an asynchronous robot
+        (agent.async_brain) reads what it has heard instead of gathering a round."""
+        self._advance(t)
+        got = [
+            m
+            for (k, mt, r), bucket in self._buckets.items()
+            if k == kind and r == 0 and mt < t
+            for m in bucket.values()
+            if isinstance(m, Message)
+        ]
+        return sorted(got, key=lambda m: (m.t, m.sender))
+
     def pending(self) -> int:
         """Number of stored entries (messages and tombstones), for tests and diagnostics."""
         return sum(len(b) for b in self._buckets.values())

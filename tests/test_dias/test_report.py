@@ -70,7 +70,7 @@ def test_recording_holds_every_published_message(recorded: dict) -> None:
         "state": n * ITERS,
         "sources": n * ITERS,
         "estimate": n * ITERS,
-        "samples": n * (n - 1) * ITERS,  # to each peer, every iteration (possibly empty)
+        "samples": n * ITERS,  # one for all peers, every iteration (possibly empty)
         "consensus": sum(map(len, gossip.values())),  # to each neighbour (3: all of them)
         "run": 1 + n + n,  # scenario, a start and a finish per robot
     }

@@ -1,0 +1,155 @@
+"""The brain of ``--sync async``: each robot at its own rate, on its peers' latest data.
+
+:class:`AsyncBrain` is :class:`agent.brain.Brain` with two things swapped.  Where a
+lockstep robot waits for every peer's message of the same iteration, it reads what it has
+heard (:class:`Heard`): each peer's latest state and sources message, if at most
+``staleness`` periods old, and every samples message not taken yet.  And instead of t_c
+lockstep gossip rounds it takes one push-sum step per step of its own (agent.pushsum).
+Everything else, the cells, the hand-off, the estimate, the policy, the body, is the
+lockstep brain's.
+
+A message's ``t`` is the tick it was sent at (agent.schedule); the policy is given the
+robot's own step count, as a lockstep robot's iteration.  With a :class:`Schedule` the
+robot reads exactly what the schedule lets it have heard, so a run is a pure function of
+its inputs; without one (a real robot on its own clock) it reads whatever has arrived.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from agent.brain import Brain
+from agent.pushsum import PushSum, plausible_share
+from agent.schedule import MAX_SLOW, TICKS, Schedule
+from agent.settings import Settings
+from swarm.link.transport import Transport, TransportStats
+from swarm.wire.messages import CONSENSUS, SAMPLES, SOURCES, InvalidMessage, Message, pack_array
+from swarm.wire.messages import unpack_array as unpack
+
+
+class Heard:
+    """What a robot has heard by tick ``now``, in place of lockstep's gather (the brain's
+    ``patience``): ``collect`` returns at once, never waits."""
+
+    def __init__(self, transport: Transport, staleness: int, schedule: Schedule | None) -> None:
+        self.transport = transport
+        self.staleness = staleness
+        self.schedule = schedule
+        self.now = 0
+        self._taken: set[tuple[int, int]] = set()  # samples messages taken: (sender, t)
+
+    @property
+    def robot_id(self) -> int:
+        return self.transport.robot_id
+
+    @property
+    def stats(self) -> TransportStats:
+        return self.transport.stats
+
+    async def publish(self, msg: Message) -> None:
+        await self.transport.publish(msg)
+
+    def heard(self, kind: str, peers: Iterable[int]) -> list[Message]:
+        """The messages of ``kind`` from ``peers`` that have reached this robot, oldest first."""
+        me, peers = self.robot_id, set(peers)
+        got = self.transport.inbox.heard(kind, self.now)  # type: ignore[attr-defined]
+        return [
+            m
+            for m in got
+            if m.sender in peers
+            and (self.schedule is None or self.schedule.heard(m.sender, me, m.t, self.now))
+        ]
+
+    async def collect(
+        self, kind: str, t: int, r: int, peers: Iterable[int], timeout: float
+    ) -> dict[int, Message]:
+        """Samples: every one not taken yet, merged per sender; any other kind: each peer's
+        latest, if at most ``staleness`` ticks old."""
+        if kind == SAMPLES:
+            return self._samples(peers)
+        if kind == SOURCES:  # also of a robot that has finished since: it found the last
+            peers = set(range(self.transport.n_robots)) - {self.robot_id}  # type: ignore[attr-defined]
+        latest: dict[int, Message] = {}
+        for m in self.heard(kind, peers):
+            if self.now - m.t <= self.staleness:
+                latest[m.sender] = m
+        return dict(sorted(latest.items()))
+
+    def _samples(self, peers: Iterable[int]) -> dict[int, Message]:
+        new: dict[int, list[Message]] = {}
+        for m in self.heard(SAMPLES, peers):
+            if (m.sender, m.t) not in self._taken:
+                self._taken.add((m.sender, m.t))
+                new.setdefault(m.sender, []).append(m)
+        self._taken = {(j, t) for j, t in self._taken if self.now - t <= 4 * self.staleness}
+        out = {}
+        for j, msgs in sorted(new.items()):
+            body = {
+                key: [v for m in msgs for v in m.body[key]]
+                for key in ("points", "values", "owners")
+            }
+            body["complete"] = all(m.body.get("complete", False) for m in msgs)
+            out[j] = Message(SAMPLES, j, msgs[-1].t, body=body)
+        return out
+
+
+def async_window(settings: Settings, schedule: Schedule | None) -> int:
+    """Ticks an asynchronous robot's inbox keeps messages for, and accepts them ahead of
+    its last step: the staleness bound, and the slowest robot's period and a period more
+    (a fast peer publishes that far ahead of a slow robot's last step)."""
+    slowest = max(schedule.periods) if schedule else round(MAX_SLOW * TICKS)
+    return round(settings.staleness * TICKS) + slowest + TICKS
+
+
+class AsyncBrain(Brain):
+    """A robot of ``--sync async`` (see the module docstring)."""
+
+    def __init__(self, *args, schedule: Schedule | None = None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        s = self.settings
+        self.staleness = round(s.staleness * TICKS)
+        self.patience = Heard(self.transport, self.staleness, schedule)  # type: ignore[assignment]
+        self.pushsum = PushSum(keep=self.staleness)
+        self.steps = 0
+
+    def step_of(self, t: int) -> int:
+        return self.steps
+
+    async def iterate(self, t: int) -> bool:
+        """One step at tick ``t``."""
+        self.patience.now = t
+        try:
+            return await super().iterate(t)
+        finally:
+            self.steps += 1
+
+    async def neighbour_consensus(self, t: int, local: np.ndarray | None) -> np.ndarray | None:
+        """One push-sum exchange a step (t_c is not used: a robot's rate sets how often it
+        gossips): take the neighbours' running sums, share the mass, send the sums."""
+        if local is None or self.settings.consensus_rounds == 0:
+            return local
+        bounds = self._gossip_bounds(local.size)
+        n = self.transport.n_robots  # type: ignore[attr-defined]
+        for m in self.patience.heard(CONSENSUS, set(range(n)) - {self.id}):
+            try:
+                running = unpack(m.body["values"], n=local.size + 1)
+            except InvalidMessage:
+                self.transport.stats.reject(m.sender, "invalid")
+                continue
+            delta = self.pushsum.take(m.sender, m.t, running)
+            if delta is None or not delta.any():  # nothing new (a sum resent, not grown)
+                continue
+            if plausible_share(delta, bounds, n):
+                self.pushsum.add(delta)
+            else:
+                self.transport.stats.reject(m.sender, "implausible")
+        estimate, sums = self.pushsum.step(local, self.neighbours, t)
+        for j, running in sums.items():
+            body = {"values": pack_array(running), "degree": len(self.neighbours)}
+            await self.transport.publish(Message(CONSENSUS, self.id, t, to=j, body=body))
+        return estimate.reshape(np.shape(local))
+
+
+__all__ = ["AsyncBrain", "Heard"]

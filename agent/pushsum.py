@@ -1,0 +1,93 @@
+"""Push-sum consensus by running sums: averaging for robots that gossip at their own rates.
+
+Lockstep gossip (agent.consensus) needs every neighbour's value of the same round.  Robots
+on their own clocks have none: a neighbour's latest value may be several of its steps old,
+and plain averaging of such values drifts, because nothing keeps the swarm's sum.
+
+Push-sum keeps a mass ``z_i = (x_i, w_i)`` per robot, starting at ``(local_i, 1)``.  At each
+of its steps a robot splits its mass into d_i + 1 equal shares, keeps one and sends one to
+each neighbour; the swarm's total mass never changes, so every ratio ``x_i / w_i`` tends to
+the average of the local values (Kempe, Dobra and Gehrke 2003), whatever the order of the
+steps.  Each share is sent as a running sum, the total mass sent to that neighbour so far
+(Hadjicostis, Dominguez-Garcia and Vaidya 2016): a neighbour takes the difference from the
+last sum it took, so a lost or overtaken message delays mass but loses none.  The local
+values change as the robots learn; each step adds the change of its own to its mass, so the
+ratios track the average of the current local values.
+
+A robot sends its running sum to a neighbour for ``keep`` ticks after its last share to
+it, so a neighbour that stops being one still receives what it was sent (mass not taken by
+then waits until the two are neighbours again; a sum only ever grows, so none is counted
+twice).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+
+import numpy as np
+
+
+class PushSum:
+    """One robot's push-sum state: its mass, and the running sums it sent and took."""
+
+    def __init__(self, keep: int) -> None:
+        self.keep = keep
+        self.mass: np.ndarray | None = None  # (x_1..x_m, w)
+        self._local: np.ndarray | None = None
+        self._early: np.ndarray | None = None  # shares taken before the first step
+        self._sent: dict[int, tuple[np.ndarray, int]] = {}  # peer -> (running sum, last share)
+        self._taken: dict[int, tuple[int, np.ndarray]] = {}  # peer -> (its tick, running sum)
+
+    def take(self, peer: int, t: int, running: np.ndarray) -> np.ndarray | None:
+        """Take ``peer``'s running sum sent at tick ``t``: returns the mass it adds (None if
+        an older or equal sum was already taken); the caller adds it with :meth:`add`."""
+        last = self._taken.get(peer)
+        if last is not None and t <= last[0]:
+            return None
+        delta = running - (last[1] if last is not None else 0.0)
+        self._taken[peer] = (t, running)
+        return delta
+
+    def add(self, delta: np.ndarray) -> None:
+        """Add a share taken (before this robot's first step: kept until it)."""
+        self._early = delta if self._early is None else self._early + delta
+        if self.mass is not None:
+            self.mass, self._early = self.mass + self._early, None
+
+    def step(
+        self, local: np.ndarray, neighbours: Collection[int], now: int
+    ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """Add the change of the local value, split the mass among this robot and
+        ``neighbours``; return the estimate and the running sum for each recipient."""
+        local = np.asarray(local, dtype=np.float64).ravel()
+        if self.mass is None or self.mass.size != local.size + 1:
+            self.mass = np.append(local, 1.0)
+            if self._early is not None and self._early.size == self.mass.size:
+                self.mass = self.mass + self._early
+            self._early = None
+        else:
+            self.mass = self.mass + np.append(local - self._local, 0.0)
+        self._local = local
+        estimate = self.mass[:-1] / self.mass[-1]
+        share = self.mass / (len(neighbours) + 1)
+        for j in sorted(neighbours):
+            running = self._sent.get(j, (np.zeros_like(share), now))[0]
+            self._sent[j] = (running + share, now)
+        self.mass = share
+        recent = sorted(j for j, (_, last) in self._sent.items() if now - last <= self.keep)
+        return estimate, {j: self._sent[j][0] for j in recent}
+
+
+def plausible_share(delta: np.ndarray, bounds: np.ndarray | None, n_robots: int) -> bool:
+    """Whether a neighbour's share is one a working robot could send: a positive weight of
+    at most ``n_robots`` (the swarm's total weight), and values of at most ``n_robots`` times
+    the policy's gossip ``bounds`` (the swarm's total mass).  A share's ratio may itself
+    exceed the bounds: a robot of little weight adds the change of its local value whole.
+    Push-sum trusts its peers' mass, so a hostile member can still bias the average within
+    these bounds (docs/algorithm.md)."""
+    if not np.all(np.isfinite(delta)) or not 0.0 < delta[-1] <= n_robots:
+        return False
+    return bounds is None or bool(np.all(np.abs(delta[:-1]) <= n_robots * bounds))
+
+
+__all__ = ["PushSum", "plausible_share"]
