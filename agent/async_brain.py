@@ -4,7 +4,8 @@
 lockstep robot waits for every peer's message of the same iteration, it reads what it has
 heard (:class:`Heard`): each peer's latest state and sources message, if at most
 ``staleness`` periods old, and every samples message not taken yet.  And instead of t_c
-lockstep gossip rounds it takes one push-sum step per step of its own (agent.pushsum).
+lockstep gossip rounds an iteration it makes t_c push-sum exchanges a period of its own
+(agent.pushsum): one at its step, on its new local value, the others between steps.
 Everything else, the cells, the hand-off, the estimate, the policy, the body, is the
 lockstep brain's.
 
@@ -16,13 +17,15 @@ its inputs; without one (a real robot on its own clock) it reads whatever has ar
 
 from __future__ import annotations
 
+import asyncio
+import itertools
 from collections.abc import Iterable
 
 import numpy as np
 
 from agent.brain import Brain
 from agent.pushsum import PushSum, plausible_share
-from agent.schedule import MAX_SLOW, TICKS, Schedule
+from agent.schedule import TICKS, Schedule, parse_slowed
 from agent.settings import Settings
 from swarm.link.transport import Transport, TransportStats
 from swarm.wire.messages import CONSENSUS, SAMPLES, SOURCES, InvalidMessage, Message, pack_array
@@ -99,7 +102,8 @@ def async_window(settings: Settings, schedule: Schedule | None) -> int:
     """Ticks an asynchronous robot's inbox keeps messages for, and accepts them ahead of
     its last step: the staleness bound, and the slowest robot's period and a period more
     (a fast peer publishes that far ahead of a slow robot's last step)."""
-    slowest = max(schedule.periods) if schedule else round(MAX_SLOW * TICKS)
+    factors = parse_slowed(settings.slowed).values()
+    slowest = max(schedule.periods) if schedule else round(max(factors, default=1) * 1.5 * TICKS)
     return round(settings.staleness * TICKS) + slowest + TICKS
 
 
@@ -113,9 +117,37 @@ class AsyncBrain(Brain):
         self.patience = Heard(self.transport, self.staleness, schedule)  # type: ignore[assignment]
         self.pushsum = PushSum(keep=self.staleness)
         self.steps = 0
+        self._local: np.ndarray | None = None
 
     def step_of(self, t: int) -> int:
         return self.steps
+
+    async def run(self, max_iters: int, start: int = 0, period: float = 0.0) -> int:
+        """On the wall clock, as a real robot (no schedule): a step every ``period``
+        seconds times this robot's slow-down, t_c push-sum exchanges a period, a tick being
+        a tenth of ``period`` since the start; until the supervisor says every source is
+        found or tick ``max_iters`` x TICKS.  Returns the iterations run to."""
+        if period <= 0 or start:
+            raise ValueError("--sync async needs --period > 0 and no --rejoin")
+        mine = period * parse_slowed(self.settings.slowed).get(self.id, 1.0)
+        rounds = max(1, self.settings.consensus_rounds)
+        loop = asyncio.get_running_loop()
+        began = loop.time()
+
+        def tick() -> int:
+            return int((loop.time() - began) / period * TICKS)
+
+        for k in itertools.count():
+            await asyncio.sleep(began + k * mine - loop.time())
+            if tick() >= max_iters * TICKS:
+                break
+            if await self.iterate(tick()):
+                self.over = True
+                break
+            for m in range(1, rounds):
+                await asyncio.sleep(began + (k + m / rounds) * mine - loop.time())
+                await self.gossip(tick())
+        return min(max_iters, tick() // TICKS + 1)
 
     async def iterate(self, t: int) -> bool:
         """One step at tick ``t``."""
@@ -125,11 +157,21 @@ class AsyncBrain(Brain):
         finally:
             self.steps += 1
 
+    async def gossip(self, t: int) -> None:
+        """A push-sum exchange between two steps, on the last step's local value."""
+        self.patience.now = t
+        if self._local is not None and self.settings.consensus_rounds > 0:
+            await self._exchange(t, self._local)
+
     async def neighbour_consensus(self, t: int, local: np.ndarray | None) -> np.ndarray | None:
-        """One push-sum exchange a step (t_c is not used: a robot's rate sets how often it
-        gossips): take the neighbours' running sums, share the mass, send the sums."""
+        """The step's push-sum exchange, on its new local value; returns the estimate."""
+        self._local = local
         if local is None or self.settings.consensus_rounds == 0:
             return local
+        return await self._exchange(t, local)
+
+    async def _exchange(self, t: int, local: np.ndarray) -> np.ndarray:
+        """Take the neighbours' running sums, share the mass, send the sums."""
         bounds = self._gossip_bounds(local.size)
         n = self.transport.n_robots  # type: ignore[attr-defined]
         for m in self.patience.heard(CONSENSUS, set(range(n)) - {self.id}):

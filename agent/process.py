@@ -28,6 +28,7 @@ import time
 from threadpoolctl import threadpool_limits
 
 from agent import bodies
+from agent.async_brain import AsyncBrain, async_window
 from agent.brain import Brain
 from agent.cli_args import (
     add_loss_arguments,
@@ -180,8 +181,8 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
     if not 0 <= args.id < n:
         raise UsageError(f"--id {args.id} is out of range for a swarm of {n} robots (0-{n - 1})")
     settings, params = make_settings(args, None)  # None: a robot does not see the truth
-    if settings.sync != "lockstep":
-        raise UsageError("--sync async runs in process only so far (dias-sim, dias-bench)")
+    if settings.sync == "async" and (args.period <= 0 or args.rejoin):
+        raise UsageError("--sync async needs --period > 0 (each robot's own rate), no --rejoin")
     policy = make_policy(args.policy, None, params)
     loss = make_loss(args, n)
     if args.min_robots is not None and not 1 <= args.min_robots <= n:
@@ -223,10 +224,13 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
                 raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
             grid = Grid(scenario.map, settings.grid_size)
             robot = body.open_body(args, args.id, position, grid, transport, settings)
-            brain = Brain(
+            make = Brain if settings.sync == "lockstep" else AsyncBrain
+            brain = make(
                 args.id, position, scenario.map, transport, policy, settings, args.seed,
                 scenario.sensor_range(), robot,
             )  # fmt: skip
+            if settings.sync == "async":  # its inbox's window is in ticks
+                transport.inbox.window = transport.inbox.ahead = async_window(settings, None)
             inputs = RunInputs(
                 policy=args.policy,
                 settings=settings,
@@ -241,9 +245,10 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
             finally:
                 await asyncio.to_thread(robot.close)
             st = transport.stats
+            steps = brain.steps if isinstance(brain, AsyncBrain) else iterations - first
             log(
-                f"finished after {iterations} iterations in {wall:.1f} s "
-                f"({(iterations - first) / wall:.1f} it/s); dropped {st.invalid} invalid, "
+                f"finished after {iterations} iterations in {wall:.1f} s: {steps} steps "
+                f"({steps / wall:.2f} steps/s); dropped {st.invalid} invalid, "
                 f"{st.forged} forged, {st.duplicates} duplicate, {st.out_of_window} out-of-window, "
                 f"{st.oversized} oversized, {st.overflow} overflow and {st.implausible} "
                 f"implausible messages and {st.unconfirmed} unconfirmed sources"

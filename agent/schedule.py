@@ -7,7 +7,8 @@ so messages of robots at different rates compare.
 
 A :class:`Schedule`, drawn from the run's seed, fixes what real clocks leave to chance:
 
-* robot i acts at ticks ``phase_i + k period_i``: its period is the nominal one times its
+* robot i steps at ticks ``phase_i + k period_i``, and gossips t_c times a period (at its
+  step, and evenly between): its period is the nominal one times its
   slow-down factor (``slowed``), spread by up to +-``spread`` (clocks that drift apart),
   and its phase is uniform in one period (robots that never started together);
 * a message from i to j published at tick t is heard from tick ``t + latency`` on, the
@@ -21,7 +22,6 @@ schedule lets it have heard (:meth:`Schedule.heard`).
 from __future__ import annotations
 
 import heapq
-import itertools
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
@@ -31,6 +31,12 @@ from swarm.link.loss import loss_hash
 
 TICKS = 10
 """Ticks per nominal control period: the unit of an asynchronous run's time."""
+
+
+def ticks_per_iteration(sync: str) -> int:
+    """How many message times make one iteration: TICKS in an asynchronous run, else 1."""
+    return TICKS if sync == "async" else 1
+
 
 MAX_SLOW = 100.0
 """The largest slow-down factor a robot may be given."""
@@ -89,13 +95,18 @@ class Schedule:
     def acts_at(self, robot: int, t: int) -> bool:
         return t >= self.phases[robot] and (t - self.phases[robot]) % self.periods[robot] == 0
 
-    def events(self, until: int) -> Iterator[tuple[int, int]]:
-        """(tick, robot) of every step before tick ``until``, by tick then robot id."""
-        steps = [
-            zip(range(self.phases[i], until, self.periods[i]), itertools.repeat(i))
-            for i in range(len(self.periods))
-        ]
-        yield from heapq.merge(*steps)
+    def events(self, until: int, rounds: int = 1) -> Iterator[tuple[int, int, bool]]:
+        """(tick, robot, step) of every step (True), and of ``rounds`` - 1 gossip exchanges
+        between two steps (False), before tick ``until``, by tick then robot id."""
+
+        def of(i: int) -> Iterator[tuple[int, int, bool]]:
+            p = self.periods[i]
+            extra = sorted({p * m // rounds for m in range(1, rounds)} - {0})
+            for t in range(self.phases[i], until, p):
+                yield t, i, True
+                yield from ((t + d, i, False) for d in extra if t + d < until)
+
+        yield from heapq.merge(*(of(i) for i in range(len(self.periods))))
 
 
-__all__ = ["TICKS", "Schedule", "parse_slowed"]
+__all__ = ["TICKS", "Schedule", "parse_slowed", "ticks_per_iteration"]

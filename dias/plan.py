@@ -9,7 +9,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NoReturn
 
+from agent.schedule import ticks_per_iteration
 from fieldsim.cli_args import add_scenario_arguments, load_scenario
+from fieldsim.service import MAX_LEAD
 from swarm import runfile
 from swarm.cliutil import OneLineParser, UsageError
 from swarm.ports import free_port
@@ -64,7 +66,10 @@ def plan(rf: runfile.RunFile, host: str | None, n: int) -> list[Proc]:
         Proc("router", f"router-{name}", ["dias-router", "--name", name, *named], e.host)
         for name, e in rf.routers().items()
     ]
-    every += [Proc("field", "field", ["dias-fieldsim", *named], (rf.field() or local).host)]
+    ticks = ticks_per_iteration(rf.data.get("algorithm", {}).get("sync", "lockstep"))
+    lead = [] if ticks == 1 else ["--max-lead", str(MAX_LEAD * ticks)]  # the field too
+    field_host = (rf.field() or local).host
+    every += [Proc("field", "field", ["dias-fieldsim", *named, *lead], field_host)]
     every += [
         Proc("recorder", "recorder", ["dias-recorder", *named], (rf.recorder() or local).host)
     ]

@@ -25,6 +25,7 @@ from typing import Any
 
 from agent.estimate.grid import Grid
 from agent.runinfo import RunInputs, agreed_inputs, missing_of
+from agent.schedule import ticks_per_iteration
 from dias.cli import summary
 from dias.mcaplog import MSGPACK, McapError, stream_mcap
 from dias.metrics import RunLog
@@ -156,6 +157,7 @@ def load_recording(path: Path) -> Recording:
     scenario = effective_scenario(scenario.with_robots(n), settings)
 
     grid_n = Grid(scenario.map, settings.grid_size).n
+    ticks = ticks_per_iteration(settings.sync)
     messages: list[Message] = []
     kinds: Counter[str] = Counter()
     seen: set[tuple] = set()
@@ -164,7 +166,7 @@ def load_recording(path: Path) -> Recording:
     for topic, msg, log_time in _decoded(path, notes.append, skipped):
         kinds[msg.kind] += 1
         times = [min(times[0], log_time), max(times[1], log_time)]
-        why = _skip_reason(msg, topic, run, start.max_iters, seen, finished)
+        why = _skip_reason(msg, topic, run, start.max_iters * ticks, seen, finished)
         if why is None:
             try:  # what a receiver of this run would accept, and an estimate RunLog can use
                 m = validate(msg, bounds=scenario.map, n_robots=n)
@@ -179,7 +181,7 @@ def load_recording(path: Path) -> Recording:
         if msg.kind == RUN and msg.body["event"] == "finish":
             finished.add(msg.sender)
         messages.append(m)
-    messages, cut = _contiguous(messages)
+    messages, cut = _contiguous(messages, ticks)
     skipped["after the last iteration"] += cut
     wall_s = (times[1] - times[0]) / 1e9 if kinds else None
     if seed != start.seed:
@@ -252,15 +254,16 @@ def _skip_reason(
     return None
 
 
-def _contiguous(messages: list[Message]) -> tuple[list[Message], int]:
+def _contiguous(messages: list[Message], ticks: int = 1) -> tuple[list[Message], int]:
     """Only the iterations 0..T-1 that every robot's lockstep went through, T being the first
     iteration nobody published an estimate for (so a stray far-future message cannot stretch
-    the run); returns the kept messages and how many were cut."""
-    with_estimate = {m.t for m in messages if m.kind == ESTIMATE}
+    the run); returns the kept messages and how many were cut.  ``ticks``: message times
+    per iteration (agent.schedule.ticks_per_iteration)."""
+    with_estimate = {m.t // ticks for m in messages if m.kind == ESTIMATE}
     last = 0
     while last in with_estimate:
         last += 1
-    kept = [m for m in messages if m.kind == RUN or m.t < last]
+    kept = [m for m in messages if m.kind == RUN or m.t < last * ticks]
     return kept, len(messages) - len(kept)
 
 
@@ -275,7 +278,8 @@ def score(rec: Recording) -> tuple[dict[str, Any], RunLog]:
     """The result object of the recorded run (dias.result) and the filled RunLog."""
     grid = Grid(rec.scenario.map, rec.inputs.settings.grid_size)
     measured = rec.inputs.settings.confirm == "measured"
-    log = RunLog(rec.inputs.n_robots, grid, rec.scenario, by_position=measured)
+    ticks = ticks_per_iteration(rec.inputs.settings.sync)
+    log = RunLog(rec.inputs.n_robots, grid, rec.scenario, by_position=measured, ticks=ticks)
     log.missing = set(rec.missing)
     for msg in rec.messages:
         log(msg)

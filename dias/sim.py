@@ -25,7 +25,7 @@ from agent.policies import make_policy
 from agent.policy import Policy
 from agent.rejoin import JOIN_LEAD, rejoin
 from agent.runinfo import RunInputs, finish_event, start_event
-from agent.schedule import TICKS, Schedule, parse_slowed
+from agent.schedule import TICKS, Schedule, parse_slowed, ticks_per_iteration
 from agent.settings import DEFAULT_MAX_ITERS, Settings
 from dias.mcaplog import LogClock, McapLog
 from dias.metrics import RunLog
@@ -99,7 +99,7 @@ async def run_swarm(
     if any(r >= n for r in slowed):
         raise ValueError(f"slowed: robot {max(slowed)} is not in a team of {n} (0-{n - 1})")
     schedule = Schedule.seeded(n, seed, slowed, settings.period_spread)
-    ticks = 1 if lockstep else TICKS
+    ticks = ticks_per_iteration(settings.sync)
     log = RunLog(n, grid, scenario, by_position=settings.confirm == "measured", ticks=ticks)
     service = FieldService(scenario, seed, max_lead=MAX_LEAD * ticks)
     bus_loss = loss or LossModel()
@@ -224,10 +224,13 @@ async def _run_async(
     """Step the robots of an asynchronous run in the order of their ticks (agent.schedule);
     return each robot's brain and its step count.  A robot done leaves the bus."""
     final: dict[int, tuple[Brain, int]] = {}
-    for t, i in schedule.events(max_iters * TICKS):
+    rounds = max(1, brains[0].settings.consensus_rounds)  # t_c exchanges a period
+    for t, i, step in schedule.events(max_iters * TICKS, rounds):
         if i in final:
             continue
-        if await brains[i].iterate(t):
+        if not step:
+            await brains[i].gossip(t)
+        elif await brains[i].iterate(t):
             brains[i].over = True
             bus.leave(i, t)
             final[i] = (brains[i], brains[i].steps)

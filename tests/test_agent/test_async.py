@@ -19,9 +19,12 @@ def test_the_schedule_is_the_seeds_and_slows_whom_it_is_told() -> None:
     assert all(0.9 * TICKS <= p <= 1.1 * TICKS for i, p in enumerate(a.periods) if i != 2)
     assert 2.7 * TICKS <= a.periods[2] <= 3.3 * TICKS
     assert all(0 <= ph < p for ph, p in zip(a.phases, a.periods, strict=True))
-    events = list(a.events(200))
+    events = list(a.events(200, rounds=5))
     assert events == sorted(events)
-    assert sum(i == 2 for _, i in events) < sum(i == 0 for _, i in events) / 2
+    steps = [i for _, i, step in events if step]
+    assert steps.count(2) < steps.count(0) / 2
+    gossip = [t for t, i, step in events if i == 0 and not step and t < a.phases[0] + a.periods[0]]
+    assert len(gossip) == 4  # t_c = 5 exchanges a period: the step's and 4 between
     lat = {a.latency(0, 1, t) for t in range(500)}
     assert lat == set(range(1, TICKS // 2 + 1))  # never the same tick, at most half a period
     assert not a.heard(0, 1, 10, 10) and a.heard(0, 1, 10, 10 + TICKS // 2)
