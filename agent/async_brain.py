@@ -86,7 +86,8 @@ class Heard:
             if (m.sender, m.t) not in self._taken:
                 self._taken.add((m.sender, m.t))
                 new.setdefault(m.sender, []).append(m)
-        self._taken = {(j, t) for j, t in self._taken if self.now - t <= 4 * self.staleness}
+        window = self.transport.inbox.window  # type: ignore[attr-defined]
+        self._taken = {(j, t) for j, t in self._taken if self.now - t <= window}  # else purged
         out = {}
         for j, msgs in sorted(new.items()):
             body = {
