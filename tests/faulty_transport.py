@@ -123,7 +123,7 @@ class FaultyTransport(base.ZenohTransport):
             asyncio.get_running_loop().create_task(self._until_alone())
         if "key-flood" in self.faults:
             for k in range(100_000):
-                kind = "samples" if k % 2 else "flood"
+                kind = "consensus" if k % 2 else "flood"
                 self.session.put(f"{keys.prefix(self.run)}/robot/{self.robot_id}/{kind}/{k}", b"x")
             self._note("puts", 100_000)
         if "huge-puts" in self.faults:

@@ -38,11 +38,15 @@ def _run(tmp: Path, sync: str, slowed: str) -> tuple[dict, dict[int, int]]:
 
 def test_an_asynchronous_swarm_goes_on_at_its_own_pace_past_a_slowed_robot(tmp_path) -> None:
     result, steps = _run(tmp_path, "async", '[algorithm.params]\nslowed = "2:3"\n')
-    assert steps[2] > 0 and result["all_found"], (steps, result["iterations"])
-    # the premise and the point: robot 2 stepped at a third of the rate, the others did not wait
+    found = [s for s in result["sources"] if s["found_at"] is not None]
+    assert steps[2] > 0 and found, (steps, result["sources"])  # a swarm that searches
+    # the premise and the point: robot 2 stepped at a third of the rate, the others did not
+    # wait (whether every source is found in time depends on the machine's timing; in
+    # process, on the seeded schedule, tests/test_agent/test_async.py asks for all)
     assert min(steps[0], steps[1]) >= 2 * steps[2], steps
 
 
 def test_in_lockstep_every_robot_waits_for_the_slowed_one(tmp_path) -> None:
     result, steps = _run(tmp_path, "lockstep", "")
-    assert result["all_found"] and len(set(steps.values())) == 1, steps
+    # every robot at the slowed one's pace (one may finish an iteration after the others)
+    assert result["all_found"] and max(steps.values()) - min(steps.values()) <= 1, steps
