@@ -92,9 +92,6 @@ class Schedule:
         """Whether a message ``sender`` published at ``t`` has reached ``receiver`` by ``now``."""
         return t + self.latency(sender, receiver, t) <= now
 
-    def acts_at(self, robot: int, t: int) -> bool:
-        return t >= self.phases[robot] and (t - self.phases[robot]) % self.periods[robot] == 0
-
     def events(self, until: int, rounds: int = 1) -> Iterator[tuple[int, int, bool]]:
         """(tick, robot, step) of every step (True), and of ``rounds`` - 1 gossip exchanges
         between two steps (False), before tick ``until``, by tick then robot id."""
