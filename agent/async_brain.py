@@ -24,35 +24,25 @@ from collections.abc import Iterable
 import numpy as np
 
 from agent.brain import Brain
+from agent.patience import Passthrough
 from agent.pushsum import PushSum, plausible_share
 from agent.schedule import TICKS, Schedule, parse_slowed
 from agent.settings import Settings
-from swarm.link.transport import Transport, TransportStats
+from swarm.link.transport import Transport
 from swarm.wire.messages import CONSENSUS, SAMPLES, SOURCES, InvalidMessage, Message, pack_array
 from swarm.wire.messages import unpack_array as unpack
 
 
-class Heard:
+class Heard(Passthrough):
     """What a robot has heard by tick ``now``, in place of lockstep's gather (the brain's
     ``patience``): ``collect`` returns at once, never waits."""
 
     def __init__(self, transport: Transport, staleness: int, schedule: Schedule | None) -> None:
-        self.transport = transport
+        super().__init__(transport)
         self.staleness = staleness
         self.schedule = schedule
         self.now = 0
         self._taken: set[tuple[int, int]] = set()  # samples messages taken: (sender, t)
-
-    @property
-    def robot_id(self) -> int:
-        return self.transport.robot_id
-
-    @property
-    def stats(self) -> TransportStats:
-        return self.transport.stats
-
-    async def publish(self, msg: Message) -> None:
-        await self.transport.publish(msg)
 
     def heard(self, kind: str, peers: Iterable[int]) -> list[Message]:
         """The messages of ``kind`` from ``peers`` that have reached this robot, oldest first."""

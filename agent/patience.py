@@ -23,16 +23,12 @@ from swarm.link.transport import Transport, TransportStats
 from swarm.wire.messages import Message
 
 
-class Patience:
-    """A transport's publish and collect, with a per-peer, per-iteration waiting budget."""
+class Passthrough:
+    """A transport's identity, counters and publish, for what stands between a brain and its
+    transport's collect (this waiting budget, or agent.async_brain.Heard)."""
 
-    def __init__(self, transport: Transport, budget: float, limit: int) -> None:
+    def __init__(self, transport: Transport) -> None:
         self.transport = transport
-        self.budget = budget
-        self.limit = limit
-        self._t: int | None = None
-        self._spent: dict[int, float] = {}  # this iteration's waits, per peer
-        self._streak: dict[int, int] = {}  # iterations in a row a peer was late
 
     @property
     def robot_id(self) -> int:
@@ -44,6 +40,18 @@ class Patience:
 
     async def publish(self, msg: Message) -> None:
         await self.transport.publish(msg)
+
+
+class Patience(Passthrough):
+    """A transport's publish and collect, with a per-peer, per-iteration waiting budget."""
+
+    def __init__(self, transport: Transport, budget: float, limit: int) -> None:
+        super().__init__(transport)
+        self.budget = budget
+        self.limit = limit
+        self._t: int | None = None
+        self._spent: dict[int, float] = {}  # this iteration's waits, per peer
+        self._streak: dict[int, int] = {}  # iterations in a row a peer was late
 
     def _next_iteration(self, t: int) -> None:
         """Close the last iteration's books: who was late, and who is lost for it."""
