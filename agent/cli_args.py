@@ -126,7 +126,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         choices=SYNCS,
         help="'lockstep' (every robot waits for its peers each iteration; the default, as in "
         "the paper) or 'async' (each robot at its own rate on its peers' latest data, push-sum "
-        "gossip; in process only so far; docs/algorithm.md); same as -p sync=...",
+        "gossip; dias-agent needs --period; docs/algorithm.md); same as -p sync=...",
     )
 
 
@@ -160,13 +160,11 @@ def make_settings(
     try:
         settings = Settings().with_overrides(robot)
         make_policy(args.policy, scenario, policy)
+        parse_slowed(settings.slowed, None if scenario is None else scenario.n_robots)
     except PolicyError as e:
         raise UsageError(str(e)) from None
     except (ValueError, TypeError) as e:
         raise UsageError(f"--param: {e}") from None
-    n = None if scenario is None else scenario.n_robots
-    if n is not None and any(r >= n for r in parse_slowed(settings.slowed)):
-        raise UsageError(f"--param: slowed names a robot beyond the team of {n} (0-{n - 1})")
     return settings, policy
 
 

@@ -42,9 +42,10 @@ MAX_SLOW = 100.0
 """The largest slow-down factor a robot may be given."""
 
 
-def parse_slowed(text: str) -> dict[int, float]:
+def parse_slowed(text: str, n_robots: int | None = None) -> dict[int, float]:
     """``"2:3,4:1.5"`` -> {2: 3.0, 4: 1.5}: robots whose control period is that many times
-    the nominal one.  ValueError (one line) on anything else."""
+    the nominal one, each of the team of ``n_robots`` if given.  ValueError (one line) on
+    anything else."""
     out: dict[int, float] = {}
     for item in filter(None, (s.strip() for s in text.split(","))):
         robot, sep, factor = item.partition(":")
@@ -57,6 +58,8 @@ def parse_slowed(text: str) -> dict[int, float]:
                 f"slowed: {item!r} is not ROBOT:FACTOR with a robot id once and a factor in "
                 f"[1, {MAX_SLOW:g}] (e.g. 2:3)"
             )
+        if n_robots is not None and r >= n_robots:
+            raise ValueError(f"slowed: robot {r} is not in a team of {n_robots} (0-{n_robots - 1})")
         out[r] = f
     return out
 
