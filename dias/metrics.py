@@ -84,7 +84,7 @@ class RunLog:
     """Collects the per-iteration estimates and declarations of a swarm."""
 
     def __init__(
-        self, n_robots: int, grid: Grid, truth: Scenario, by_position: bool = False, ticks=1
+        self, n_robots: int, grid: Grid, truth: Scenario, by_position: bool = False, ticks: int = 1
     ) -> None:
         """``truth``: the run's scenario; a declaration counts only where its source is.
         With ``by_position`` (robots that confirm sources from their measurements, and
@@ -142,12 +142,24 @@ class RunLog:
 
     def stitched_mean(self, t: int) -> np.ndarray:
         """The swarm estimate at iteration t: each robot's GP mean inside its own cell."""
+        return stitch(self._at_iterations(t + 1)[t], self.grid.n)
+
+    def _at_iterations(self, T: int) -> list[dict[int, Estimate]]:
+        """Each robot's estimate at each iteration 0..T-1: the one of that iteration, or
+        in an asynchronous run (``ticks`` > 1) each robot's latest by its end, found in
+        one pass over the ticks."""
         if self.ticks == 1:
-            return stitch(self.estimates[t], self.grid.n)
+            return [self.estimates[t] for t in range(T)]
+        out: list[dict[int, Estimate]] = []
         latest: dict[int, Estimate] = {}
-        for tick in sorted(k for k in self.estimates if k < (t + 1) * self.ticks):
-            latest.update(self.estimates[tick])
-        return stitch(latest, self.grid.n)
+        ticks = iter(sorted(self.estimates))
+        tick = next(ticks, None)
+        for t in range(T):
+            while tick is not None and tick < (t + 1) * self.ticks:
+                latest.update(self.estimates[tick])
+                tick = next(ticks, None)
+            out.append(dict(latest))
+        return out
 
     def result(self, scenario: Scenario, max_iters: int) -> dict:
         """The scored run: iterations, success, WRMSE curve, paths and timings."""
@@ -190,7 +202,7 @@ class RunLog:
                 }
                 for i, src in enumerate(scenario.sources)
             ],
-            "wrmse": [wrmse(self.stitched_mean(t), truth) for t in range(T)],
+            "wrmse": [wrmse(stitch(e, self.grid.n), truth) for e in self._at_iterations(T)],
             "path_length": paths,
             "trajectories": trajectories,
             "modes": modes,
