@@ -18,7 +18,7 @@ its inputs; without one (a real robot on its own clock) it reads whatever has ar
 from __future__ import annotations
 
 import asyncio
-import itertools
+import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -107,6 +107,8 @@ class AsyncBrain(Brain):
         self.staleness = round(s.staleness * TICKS)
         self.patience = Heard(self.transport, self.staleness, schedule)  # type: ignore[assignment]
         self.pushsum = PushSum(keep=self.staleness)
+        self.budget.per = max(1, int(TICKS * (1 - s.period_spread)))  # a peer's fastest pace
+        self.exchanges = max(1, s.consensus_rounds)  # push-sum exchanges a period: t_c
         self.steps = 0
         self._local: np.ndarray | None = None
 
@@ -121,23 +123,26 @@ class AsyncBrain(Brain):
         if period <= 0 or start:
             raise ValueError("--sync async needs --period > 0 and no --rejoin")
         mine = period * parse_slowed(self.settings.slowed).get(self.id, 1.0)
-        rounds = max(1, self.settings.consensus_rounds)
         loop = asyncio.get_running_loop()
         began = loop.time()
 
         def tick() -> int:
             return int((loop.time() - began) / period * TICKS)
 
-        for k in itertools.count():
+        k = 0
+        while True:
             await asyncio.sleep(began + k * mine - loop.time())
             if tick() >= max_iters * TICKS:
                 break
             if await self.iterate(tick()):
                 self.over = True
                 break
-            for m in range(1, rounds):
-                await asyncio.sleep(began + (k + m / rounds) * mine - loop.time())
+            for m in range(1, self.exchanges):
+                await asyncio.sleep(began + (k + m / self.exchanges) * mine - loop.time())
                 await self.gossip(tick())
+            # a step that overran its period is not made up in a burst: the next one waits
+            # for its slot, as a fixed-rate controller does (and a peer's pace stays credible)
+            k = max(k + 1, math.ceil((loop.time() - began) / mine))
         return min(max_iters, tick() // TICKS + 1)
 
     async def iterate(self, t: int) -> bool:
@@ -174,11 +179,14 @@ class AsyncBrain(Brain):
             delta = self.pushsum.take(m.sender, m.t, running)
             if delta is None or not delta.any():  # nothing new (a sum resent, not grown)
                 continue
-            if plausible_share(delta, bounds, n):
-                self.pushsum.add(delta)
+            if plausible_share(delta, running, bounds, n):
+                self.pushsum.add(m.sender, t, delta)
             else:
+                self.pushsum.refuse(m.sender)
                 self.transport.stats.reject(m.sender, "implausible")
         estimate, sums = self.pushsum.step(local, self.neighbours, t)
+        if bounds is not None:  # the locals' average is within them; a ratio of little
+            estimate = np.clip(estimate, -bounds, bounds)  # weight may not be: see pushsum
         for j, running in sums.items():
             body = {"values": pack_array(running), "degree": len(self.neighbours)}
             await self.transport.publish(Message(CONSENSUS, self.id, t, to=j, body=body))

@@ -6,7 +6,8 @@ decodes and validates is also checked for plausibility before it reaches the est
 * a sample's value lies in the sensor's range (:meth:`fieldsim.Scenario.sensor_range`),
   and so does a robot's own reading (a real body's sensor can break);
 * a peer hands over only its own samples, one per iteration it has run, so all it has
-  handed over by iteration t is at most t + 1 samples (counted afresh when it rejoins,
+  handed over by iteration t is at most t + 1 samples (in an asynchronous run, whose t
+  counts ticks, one per ``per`` ticks, its fastest period; counted afresh when it rejoins,
   as it then sends them again);
 * a source a peer declares counts only once the field backs it (in the simulation: the
   field handed out that id at that position to some robot);
@@ -35,6 +36,7 @@ class SampleBudget:
         self.range = sensor_range
         self.stats = stats
         self._received: dict[int, int] = {}
+        self.per = 1  # message times between two of a peer's steps, at the fastest
 
     def forget(self, peer: int) -> None:
         """``peer`` is a member again (rejoined, or back after being lost): it sends again."""
@@ -55,7 +57,7 @@ class SampleBudget:
         """Whether the samples ``peer`` handed this robot at iteration ``t`` are plausible;
         if so they are charged to it."""
         used = self._received.get(peer, 0)
-        ok = used + len(values) <= t + 1
+        ok = used + len(values) <= t // self.per + 1
         if ok and self.range is not None and values:
             ok = self._in_range(values)
         if not ok:

@@ -95,10 +95,7 @@ async def run_swarm(
     lockstep = settings.sync == "lockstep"
     if not lockstep and (kills or restarts):
         raise ValueError("kills and restarts are for lockstep runs (--sync lockstep)")
-    slowed = parse_slowed(settings.slowed)
-    if any(r >= n for r in slowed):
-        raise ValueError(f"slowed: robot {max(slowed)} is not in a team of {n} (0-{n - 1})")
-    schedule = Schedule.seeded(n, seed, slowed, settings.period_spread)
+    schedule = Schedule.seeded(n, seed, parse_slowed(settings.slowed, n), settings.period_spread)
     ticks = ticks_per_iteration(settings.sync)
     log = RunLog(n, grid, scenario, by_position=settings.confirm == "measured", ticks=ticks)
     service = FieldService(scenario, seed, max_lead=MAX_LEAD * ticks)
@@ -224,8 +221,7 @@ async def _run_async(
     """Step the robots of an asynchronous run in the order of their ticks (agent.schedule);
     return each robot's brain and its step count.  A robot done leaves the bus."""
     final: dict[int, tuple[Brain, int]] = {}
-    rounds = max(1, brains[0].settings.consensus_rounds)  # t_c exchanges a period
-    for t, i, step in schedule.events(max_iters * TICKS, rounds):
+    for t, i, step in schedule.events(max_iters * TICKS, brains[0].exchanges):
         if i in final:
             continue
         if not step:

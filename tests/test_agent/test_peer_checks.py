@@ -131,3 +131,13 @@ def test_a_robot_takes_only_the_samples_labelled_for_it() -> None:
     budget = SampleBudget(None, TransportStats())
     assert budget.accept(5, 1, handed_to(2, body)[1])  # 2 by iteration 1: the pace allows it
     assert not budget.accept(5, 1, handed_to(2, {**body, "owners": [2] * 4})[1])
+
+
+def test_in_an_asynchronous_run_a_peers_pace_is_counted_in_its_fastest_period() -> None:
+    """Its t counts ticks: a peer stepping at most every 9 ticks has made 11 samples by
+    tick 90 (at ticks 0, 9, ..., 90), never 12; one a tick (the lockstep bound read in
+    ticks) would let a hostile peer hand over 9 times a robot's share."""
+    budget = SampleBudget(None, TransportStats())
+    budget.per = 9
+    assert budget.accept(1, 90, [0.1] * 11)
+    assert not budget.accept(2, 90, [0.1] * 12)
