@@ -2,6 +2,7 @@
 
     python bench/scaling.py                          # 5, 10, 20, 50, 100 robots
     python bench/scaling.py --robots 5,50 --profile  # and where each robot's time goes
+    python bench/scaling.py --robots 5,50 --spread   # the robots starting anywhere on the map
 
 Each team of n robots searches a random map of ``--area`` m^2 per robot (the side is
 sqrt(area n)) with ``--sources`` sources per robot, starting clustered, for ``--iters``
@@ -18,11 +19,13 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
 import math
 import pstats
 import statistics
 import time
 
+import numpy as np
 from threadpoolctl import threadpool_limits
 
 from dias.sim import simulate
@@ -46,17 +49,29 @@ PARTS = {
 """What the profile reports: a name, and the function whose cumulative time it is."""
 
 
-def team_map(n: int, seed: int, area: float, per_robot: float):
-    """The random map of ``n`` robots: constant area and sources per robot."""
+def team_map(n: int, seed: int, area: float, per_robot: float, spread: bool = False):
+    """The random map of ``n`` robots: constant area and sources per robot; the team starts
+    clustered, or with ``spread`` anywhere on the map (at least 0.5 m apart)."""
     side = math.sqrt(area * n)
     sources = max(1, round(per_robot * n))
     start = max(1.5, 0.6 * math.sqrt(n))  # robots 0.5 m apart must fit in the start disc
-    return random_scenario(sources, seed, n, map_size=side, start_cluster=start)
+    scenario = random_scenario(sources, seed, n, map_size=side, start_cluster=start)
+    if not spread:
+        return scenario
+    rng = np.random.default_rng([seed, n])
+    starts: list[np.ndarray] = []
+    while len(starts) < n:
+        p = rng.uniform(0.0, side, 2)
+        if all(np.hypot(*(p - q)) >= 0.5 for q in starts):
+            starts.append(p)
+    return dataclasses.replace(
+        scenario, robot_starts=tuple((float(x), float(y)) for x, y in starts)
+    )
 
 
 def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> float:
     """Wall seconds per robot-iteration of one run."""
-    scenario = team_map(n, seed, args.area, args.sources)
+    scenario = team_map(n, seed, args.area, args.sources, args.spread)
     started = time.perf_counter()
     result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=seed)
     wall = time.perf_counter() - started
@@ -65,7 +80,7 @@ def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> float:
 
 def profile(n: int, args: argparse.Namespace) -> dict[str, float]:
     """Milliseconds per robot-iteration of each of :data:`PARTS`, one map under cProfile."""
-    scenario = team_map(n, 1000, args.area, args.sources)
+    scenario = team_map(n, 1000, args.area, args.sources, args.spread)
     prof = cProfile.Profile()
     prof.enable()
     result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=1000)
@@ -92,6 +107,9 @@ def main() -> None:
     ap.add_argument("--area", type=float, default=18.0, help="m^2 per robot (%(default)s)")
     ap.add_argument("--sources", type=float, default=0.6, help="sources per robot (%(default)s)")
     ap.add_argument("--policy", default="dias")
+    ap.add_argument(
+        "--spread", action="store_true", help="start the robots anywhere on the map, not clustered"
+    )
     ap.add_argument("--profile", action="store_true", help="also where the time goes")
     ap.add_argument("--plot", metavar="FILE", help="draw the curve to FILE (PNG)")
     args = ap.parse_args()
@@ -102,6 +120,7 @@ def main() -> None:
             f"{args.policy}, {args.iters} iterations, {args.area:g} m^2 and "
             f"{args.sources:g} sources per robot, median over at least "
             f"{args.seeds} maps and {args.robots_in_all} robots a size"
+            + (", robots starting spread over the map" if args.spread else "")
         )
         for n in sizes:
             maps = max(args.seeds, math.ceil(args.robots_in_all / n))
