@@ -25,7 +25,8 @@ from typing import Any
 
 from agent.estimate.grid import Grid
 from agent.runinfo import RunInputs, agreed_inputs, missing_of
-from agent.schedule import ticks_per_iteration
+from agent.schedule import parse_slowed, ticks_per_iteration
+from agent.settings import Settings
 from dias.cli import summary
 from dias.mcaplog import MSGPACK, McapError, stream_mcap
 from dias.metrics import RunLog
@@ -181,7 +182,7 @@ def load_recording(path: Path) -> Recording:
         if msg.kind == RUN and msg.body["event"] == "finish":
             finished.add(msg.sender)
         messages.append(m)
-    messages, cut = _contiguous(messages, ticks)
+    messages, cut = _contiguous(messages, ticks, 1 if ticks == 1 else _async_gap(settings))
     skipped["after the last iteration"] += cut
     wall_s = (times[1] - times[0]) / 1e9 if kinds else None
     if seed != start.seed:
@@ -254,17 +255,27 @@ def _skip_reason(
     return None
 
 
-def _contiguous(messages: list[Message], ticks: int = 1) -> tuple[list[Message], int]:
-    """Only the iterations 0..T-1 that every robot's lockstep went through, T being the first
-    iteration nobody published an estimate for (so a stray far-future message cannot stretch
-    the run); returns the kept messages and how many were cut.  ``ticks``: message times
-    per iteration (agent.schedule.ticks_per_iteration)."""
+def _contiguous(messages: list[Message], ticks: int = 1, gap: int = 1) -> tuple[list[Message], int]:
+    """Only the iterations 0..T-1 that the robots went through, T being the first iteration
+    that begins ``gap`` iterations without anybody's estimate (so a stray far-future message
+    cannot stretch the run); returns the kept messages and how many were cut.  ``ticks``:
+    message times per iteration (agent.schedule.ticks_per_iteration); ``gap``: 1 in lockstep,
+    where every robot publishes one each iteration, and in an asynchronous run the slowest
+    robot's period in iterations and one more (:func:`_async_gap`), as the robots finish
+    at their own times and the last one may be the slowest."""
     with_estimate = {m.t // ticks for m in messages if m.kind == ESTIMATE}
     last = 0
-    while last in with_estimate:
+    while any(last + k in with_estimate for k in range(gap)):
         last += 1
     kept = [m for m in messages if m.kind == RUN or m.t < last * ticks]
     return kept, len(messages) - len(kept)
+
+
+def _async_gap(settings: Settings) -> int:
+    """The most iterations between two steps of an asynchronous run's slowest robot, and
+    one more (agent.schedule: its period is its slow-down times 1 +- period_spread)."""
+    slowest = max(parse_slowed(settings.slowed).values(), default=1.0)
+    return math.ceil(slowest * (1 + settings.period_spread)) + 1
 
 
 def _scenario(info: dict[str, Any]) -> tuple[Scenario, int]:

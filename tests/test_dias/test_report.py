@@ -50,6 +50,21 @@ def test_report_equals_the_live_result(recorded: dict) -> None:
     assert recorded["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_an_async_run_whose_slowed_robot_ends_alone_reports_as_it_ran(tmp_path: Path) -> None:
+    """swarm10 trial 0, robot 2 slowed 3x: the others finish first, and robot 2's last steps
+    come iterations apart (lockstep's rule, one estimate every iteration, cut them)."""
+    rec, sim_out, rep_out = tmp_path / "run.mcap", tmp_path / "sim", tmp_path / "report"
+    argv = ["--set", "swarm10", "--sync", "async", "-p", "slowed=2:3", "--max-iters", "80"]
+    assert sim_main([*argv, "--record", str(rec), "--out", str(sim_out), "--quiet"]) == 0
+    assert report_main([str(rec), "--out", str(rep_out), "--quiet", "--no-figure"]) == 0
+    sim = json.loads((sim_out / "result.json").read_text())
+    rep = json.loads((rep_out / "result.json").read_text())
+    lengths = [len(tr) for tr in sim["trajectories"]]
+    assert lengths[2] == min(lengths) and sim["all_found"], lengths  # the premise
+    for key in ("iterations", "trajectories", "modes", "sources", "wrmse"):
+        assert rep[key] == sim[key], key
+
+
 def test_recording_holds_every_published_message(recorded: dict) -> None:
     kinds: Counter[str] = Counter()
     gossip: defaultdict[tuple[int, int, int], set[int]] = defaultdict(set)  # (from, t, r) -> to
