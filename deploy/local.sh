@@ -28,6 +28,9 @@ dias-launch (dias-launch DIR/run.toml runs it again; docs/runtime.md).
 scenario (as dias-sim):  --set NAME --trial K | --scenario FILE | --random-sources M
                          --robots N  --seed S
 algorithm (as dias-sim): --policy NAME  --max-iters N  -p NAME=VALUE  --found-rule RULE  --stop RULE  --preset NAME
+                         --sync lockstep|async  async: each robot on its own clock with
+                                        --period, or without it replaying the seeded
+                                        schedule, the same run as dias-sim --sync async
 robustness:              --loss P  --loss-seed S  --loss-kinds K,K  --loss-burst ENTER,LEAVE
                          --loss-outage A,B,T0,T1   (seeded loss, as dias-sim)
 robots:                  --body NAME  the robot each agent drives (dias-agent --body: a built-in,
@@ -81,7 +84,7 @@ die() { echo "local.sh: error: $*" >&2; exit 2; }
 SCEN=() ALGO=() FIELD_EXTRA=() AGENT_EXTRA=() RECORDER_EXTRA=()
 declare -A ROBOT_EXTRA=()
 BODY=sim ROS_ROBOT=() ROS_DRIVE=holonomic ROS2_VIEW=""
-OUT="" RUN="local-$$" QUIET=0 NO_FIGURE=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD=""
+OUT="" RUN="local-$$" QUIET=0 NO_FIGURE=0 TIMEOUT=30 SECURE=1 GIVEN_CERTS="" PORT="" VIEW=0 PERIOD="" SYNC=""
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
@@ -91,8 +94,12 @@ while [ $# -gt 0 ]; do
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2"); shift 2 ;;
     -p|--param)
       [ $# -ge 2 ] || die "$1 needs a value"; ALGO+=("$1" "$2")
-      case "$2" in found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;; esac
+      case "$2" in
+        found_radius=*) FIELD_EXTRA+=(--found-radius "${2#found_radius=}") ;;
+        sync=*) SYNC="${2#sync=}" ;;
+      esac
       shift 2 ;;
+    --sync) [ $# -ge 2 ] || die "--sync needs a value"; SYNC="$2"; shift 2 ;;
     --loss|--loss-seed|--loss-kinds|--loss-burst|--loss-outage|--body)
       [ $# -ge 2 ] || die "$1 needs a value"; AGENT_EXTRA+=("$1" "$2")
       [ "$1" = --body ] && BODY="$2"
@@ -203,6 +210,8 @@ set -o noclobber  # the file is made new (O_EXCL): never written through a plant
       *) echo "${SCEN[$k]#--} = $(q "$v")" ;;
     esac
   done
+  # the run's sync mode is the launcher's business too: an async field allows more lead
+  if [ -n "$SYNC" ]; then printf '[algorithm]\nsync = %s\n' "$(q "$SYNC")"; fi
   echo "[swarm]"
   echo "start_timeout = $(q "$TIMEOUT")"
   echo "grace = 0.5"
