@@ -17,6 +17,12 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from swarm.wire.geometry import Bounds, on_map
+from swarm.wire.payloads import InvalidMessage, unpack_array
+
+# re-exported: the wire layer's users import every message helper from here
+from swarm.wire.payloads import pack_array as pack_array
+from swarm.wire.payloads import pack_mask as pack_mask
+from swarm.wire.payloads import unpack_mask as unpack_mask
 
 SCHEMA_VERSION = 1
 
@@ -93,10 +99,6 @@ _MAX_INT = 2**63 - 1  # ids must fit a signed 64-bit int (loss-model hash, msgpa
 MAX_ITERATIONS = 1_000_000  # the longest run (--max-iters): 9 hours at 30 iterations a second
 MAX_T = 10 * MAX_ITERATIONS
 """The latest iteration a message may name, beyond any run: an absurd time is invalid."""
-
-
-class InvalidMessage(ValueError):
-    """A message that must be dropped: malformed, out of range, or not matching its schema."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -336,51 +338,6 @@ def validate(msg: Message, *, bounds: Bounds | None = None, n_robots: int | None
         if name in out and spec.same_len is not None and len(out[name]) != len(out[spec.same_len]):
             raise InvalidMessage(f"{name}: length differs from {spec.same_len}")
     return Message(kind, sender, t, r, to, out)
-
-
-# --------------------------------------------------------------------------- payloads
-
-_F64 = np.dtype("<f8")
-
-
-def pack_array(a: np.ndarray) -> bytes:
-    """Flatten to float64 little-endian bytes: compact, bit exact and platform independent."""
-    return np.ascontiguousarray(a, dtype=_F64).tobytes()
-
-
-def unpack_array(b: bytes, n: int | None = None) -> np.ndarray:
-    """Inverse of :func:`pack_array`; ``n`` is the expected element count.
-
-    Raises InvalidMessage on a length that is not a multiple of 8, a count other than ``n``,
-    or non-finite values, so a bad payload cannot poison an average.
-    """
-    if not isinstance(b, bytes | bytearray | memoryview):
-        raise InvalidMessage("array: expected bytes")
-    if len(b) % 8:
-        raise InvalidMessage("array: length not a multiple of 8")
-    a = np.frombuffer(b, dtype=_F64)
-    if n is not None and a.size != n:
-        raise InvalidMessage(f"array: {a.size} values, expected {n}")
-    if not np.isfinite(a).all():
-        raise InvalidMessage("array: not finite")
-    return a.astype(np.float64)  # native, writable copy
-
-
-def pack_mask(a: np.ndarray) -> bytes:
-    """Pack a boolean array into bits (MSB first, zero padded): 8x smaller than bytes."""
-    return np.packbits(np.asarray(a, dtype=bool).ravel()).tobytes()
-
-
-def unpack_mask(b: bytes, n: int) -> np.ndarray:
-    """Inverse of :func:`pack_mask` for ``n`` bits; wrong length or set padding bits raise."""
-    if not isinstance(b, bytes | bytearray | memoryview):
-        raise InvalidMessage("mask: expected bytes")
-    if n < 0 or len(b) != (n + 7) // 8:
-        raise InvalidMessage("mask: wrong length")
-    bits = np.unpackbits(np.frombuffer(b, dtype=np.uint8))
-    if bits[n:].any():
-        raise InvalidMessage("mask: padding bits set")
-    return bits[:n].astype(bool)
 
 
 def run_event(sender: int, event: str, info: Mapping[str, Any], t: int = 0) -> Message:
