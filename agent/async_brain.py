@@ -26,6 +26,7 @@ import numpy as np
 from agent.brain import Brain
 from agent.patience import Passthrough
 from agent.pushsum import PushSum, plausible_share
+from agent.replay import OnSchedule
 from agent.schedule import TICKS, Schedule, parse_slowed
 from agent.settings import Settings
 from swarm.link.transport import Transport
@@ -89,6 +90,11 @@ class Heard(Passthrough):
         return out
 
 
+def exchanges(settings: Settings) -> int:
+    """Push-sum exchanges a robot makes a period: t_c (at least the step's own)."""
+    return max(1, settings.consensus_rounds)
+
+
 def async_window(settings: Settings, schedule: Schedule | None) -> int:
     """Ticks an asynchronous robot's inbox keeps messages for, and accepts them ahead of
     its last step: the staleness bound, and the slowest robot's period and a period more
@@ -108,7 +114,7 @@ class AsyncBrain(Brain):
         self.patience = Heard(self.transport, self.staleness, schedule)  # type: ignore[assignment]
         self.pushsum = PushSum(keep=self.staleness)
         self.budget.per = max(1, int(TICKS * (1 - s.period_spread)))  # a peer's fastest pace
-        self.exchanges = max(1, s.consensus_rounds)  # push-sum exchanges a period: t_c
+        self.exchanges = exchanges(s)
         self.steps = 0
         self._local: np.ndarray | None = None
 
@@ -116,12 +122,16 @@ class AsyncBrain(Brain):
         return self.steps
 
     async def run(self, max_iters: int, start: int = 0, period: float = 0.0) -> int:
-        """On the wall clock, as a real robot (no schedule): a step every ``period``
-        seconds times this robot's slow-down, t_c push-sum exchanges a period, a tick being
-        a tenth of ``period`` since the start; until the supervisor says every source is
-        found or tick ``max_iters`` x TICKS.  Returns the iterations run to."""
-        if period <= 0 or start:
-            raise ValueError("--sync async needs --period > 0 and no --rejoin")
+        """On the wall clock, as a real robot: a step every ``period`` seconds times this
+        robot's slow-down, t_c push-sum exchanges a period, a tick being a tenth of
+        ``period`` since the start; until the supervisor says every source is found or tick
+        ``max_iters`` x TICKS.  With ``period`` 0 and an :class:`agent.replay.OnSchedule`
+        transport, the events of the seeded schedule instead (:meth:`replay`).  Returns
+        the iterations run to."""
+        if start:
+            raise ValueError("--sync async takes no --rejoin")
+        if period <= 0:
+            return await self.replay(max_iters)
         mine = period * parse_slowed(self.settings.slowed).get(self.id, 1.0)
         loop = asyncio.get_running_loop()
         began = loop.time()
@@ -144,6 +154,26 @@ class AsyncBrain(Brain):
             # for its slot, as a fixed-rate controller does (and a peer's pace stays credible)
             k = max(k + 1, math.ceil((loop.time() - began) / mine))
         return min(max_iters, tick() // TICKS + 1)
+
+    async def replay(self, max_iters: int) -> int:
+        """This robot's events of the seeded schedule, each once its peers have done theirs
+        before it (agent.replay): the in-process run, over a network."""
+        net = self.transport
+        if not isinstance(net, OnSchedule):
+            raise ValueError("--sync async needs --period > 0, or a transport on the schedule")
+        t = 0
+        for t, step in net.events[self.id]:
+            await net.wait_for_peers(t)
+            over = False
+            if step:
+                over = await self.iterate(t)
+            else:
+                await self.gossip(t)
+            await net.clock(t, over)
+            if over:
+                self.over = True
+                break
+        return min(max_iters, t // TICKS + 1)
 
     async def iterate(self, t: int) -> bool:
         """One step at tick ``t``."""

@@ -28,7 +28,7 @@ import time
 from threadpoolctl import threadpool_limits
 
 from agent import bodies
-from agent.async_brain import AsyncBrain, async_window
+from agent.async_brain import AsyncBrain, async_window, exchanges
 from agent.brain import Brain
 from agent.cli_args import (
     add_loss_arguments,
@@ -41,7 +41,9 @@ from agent.estimate.grid import Grid
 from agent.params import tunables
 from agent.policies import make_policy
 from agent.rejoin import rejoin
+from agent.replay import OnSchedule, events_of
 from agent.runinfo import RunInputs, finish_event, start_event
+from agent.schedule import TICKS, Schedule, parse_slowed
 from fieldsim.cli_args import OneLineParser, UsageError, add_scenario_arguments, load_scenario
 from fieldsim.scenario import ScenarioError
 from swarm import runfile, transports
@@ -155,7 +157,9 @@ def build_parser(backend=None, body=None) -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="the robot's control period: each iteration lasts at least this long, as on a "
         "robot whose controller runs at a fixed rate; it changes when things happen, never "
-        "what is decided (default 0: as fast as the swarm can)",
+        "what is decided (default 0: as fast as the swarm can). With --sync async it is the "
+        "robot's own rate on the wall clock; 0 replays the run's seeded schedule instead, "
+        "as dias-sim --sync async does (agent/replay.py)",
     )
     p.add_argument(
         "--rejoin",
@@ -181,8 +185,8 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
     if not 0 <= args.id < n:
         raise UsageError(f"--id {args.id} is out of range for a swarm of {n} robots (0-{n - 1})")
     settings, params = make_settings(args, None)  # None: a robot does not see the truth
-    if settings.sync == "async" and (args.period <= 0 or args.rejoin):
-        raise UsageError("--sync async needs --period > 0 (each robot's own rate), no --rejoin")
+    if settings.sync == "async" and args.rejoin:
+        raise UsageError("--sync async takes no --rejoin")
     policy = make_policy(args.policy, None, params)
     loss = make_loss(args, n)
     if args.min_robots is not None and not 1 <= args.min_robots <= n:
@@ -224,13 +228,21 @@ async def run_robot(args: argparse.Namespace, backend, body) -> int:
                 raise SwarmIncomplete(f"{e} (--start-timeout {args.start_timeout:g} s)") from None
             grid = Grid(scenario.map, settings.grid_size)
             robot = body.open_body(args, args.id, position, grid, transport, settings)
-            make = Brain if settings.sync == "lockstep" else AsyncBrain
-            brain = make(
-                args.id, position, scenario.map, transport, policy, settings, args.seed,
+            net, schedule = transport, None
+            if settings.sync == "async" and args.period <= 0:  # replay the seeded schedule
+                slowed = parse_slowed(settings.slowed, n)
+                schedule = Schedule.seeded(n, args.seed, slowed, settings.period_spread)
+                events = events_of(schedule, args.max_iters * TICKS, exchanges(settings))
+                net = OnSchedule(transport, events, max(settings.timeout, args.start_timeout))
+            common = (
+                args.id, position, scenario.map, net, policy, settings, args.seed,
                 scenario.sensor_range(), robot,
             )  # fmt: skip
-            if settings.sync == "async":  # its inbox's window is in ticks
-                transport.inbox.window = transport.inbox.ahead = async_window(settings, None)
+            if settings.sync == "lockstep":
+                brain = Brain(*common)
+            else:
+                brain = AsyncBrain(*common, schedule=schedule)
+                transport.inbox.window = transport.inbox.ahead = async_window(settings, schedule)
             inputs = RunInputs(
                 policy=args.policy,
                 settings=settings,

@@ -13,6 +13,8 @@ key                                         what
 ``dias/<run>/robot/<id>/run``               start and finish of robot ``<id>``
 ``dias/<run>/robot/<id>/join``              robot ``<id>``, restarted, takes part again
                                             from the message's iteration
+``dias/<run>/robot/<id>/clock``             robot ``<id>`` has done its event of a tick
+                                            (replaying an async run's schedule)
 ``dias/<run>/field/run``                    the scenario, published by the field
 ``dias/<run>/field/<request>/<id>``         robot ``<id>``'s measure, detect, status,
                                             confirm or locate query to the field

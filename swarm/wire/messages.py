@@ -47,6 +47,9 @@ LOCATE = "locate"
 LOCATE_REPLY = "locate_reply"
 JOIN = "join"
 """A restarted robot's announcement: it takes part again from iteration ``t``."""
+CLOCK = "clock"
+"""A robot replaying an asynchronous run's seeded schedule over a network has done its event
+of tick ``t``: what it published then, and whether that was its last (agent.replay)."""
 RUN = "run"
 """Run bookkeeping for observers: a robot's start/finish, the field's scenario (JSON info)."""
 RUN_EVENTS = ("start", "finish", "scenario")
@@ -67,7 +70,7 @@ REPLY_OF: dict[str, str] = {
 REQUEST_KINDS, REPLY_KINDS = frozenset(REPLY_OF), frozenset(REPLY_OF.values())
 ADDRESSED_KINDS = frozenset({CONSENSUS})
 """Kinds that must carry a recipient (``to``): gossip goes to those who may read it."""
-PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES, JOIN)
+PEER_KINDS = (STATE, SAMPLES, CONSENSUS, SOURCES, JOIN, CLOCK)
 """What a robot reads from its peers; estimates and run events are for observers only."""
 
 # Hostile-input limits; generous for the swarm sizes we run, small enough to bound memory.
@@ -81,6 +84,7 @@ SIZE_CAPS: dict[str, int] = {
     SAMPLES: 1024 * _KIB,
     SOURCES: 64 * _KIB,
     JOIN: 1 * _KIB,
+    CLOCK: 1 * _KIB,
     ESTIMATE: 4096 * _KIB,
     RUN: 64 * _KIB,
     **{kind: 1 * _KIB for kind in (*REPLY_OF, *REPLY_OF.values())},
@@ -185,6 +189,11 @@ SCHEMAS: dict[str, dict[str, FieldSpec]] = {
     LOCATE: {},  # reply: where the robot last sensed (its start if never), the swarm's t
     LOCATE_REPLY: {"position": FieldSpec("point"), "t": FieldSpec("int", min=0)},
     JOIN: {},
+    CLOCK: {
+        "last": FieldSpec("bool"),  # its last event: it has left the run
+        "kinds": FieldSpec("ints", min=0),  # the PEER_KINDS it broadcast (their indices)
+        "to": FieldSpec("ints", min=0),  # whom it sent its gossip
+    },
     RUN: {
         "event": FieldSpec("str", choices=frozenset(RUN_EVENTS)),
         "info": FieldSpec("bytes"),  # UTF-8 JSON object, read only by observers

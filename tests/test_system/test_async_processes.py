@@ -1,5 +1,6 @@
 """--sync async as processes: a robot slowed 3x holds nobody back, where in lockstep every
-robot waits for it.  Counts each robot's steps in one run, not seconds."""
+robot waits for it (counts each robot's steps in one run, not seconds); and robots that
+replay the seeded schedule (no --period) make the in-process run, bit for bit."""
 
 from __future__ import annotations
 
@@ -9,7 +10,12 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from procs import BIN, ENV, run_file
+from procs import BIN, ENV, LOCAL_SH, run_file
+
+from agent.settings import Settings
+from dias.sim import simulate
+from fieldsim import paper_trial
+from swarm.link.loss import LossModel
 
 pytestmark = [pytest.mark.processes]
 
@@ -50,3 +56,26 @@ def test_in_lockstep_every_robot_waits_for_the_slowed_one(tmp_path) -> None:
     result, steps = _run(tmp_path, "lockstep", "")
     # every robot at the slowed one's pace (one may finish an iteration after the others)
     assert result["all_found"] and max(steps.values()) - min(steps.values()) <= 1, steps
+
+
+def test_robots_replaying_the_schedule_as_processes_make_the_in_process_run(tmp_path) -> None:
+    """paper5 trial 0, robot 1 slowed 2x, a third of the gossip lost: deploy/local.sh
+    --sync async without --period against dias-sim --sync async."""
+    out = tmp_path / "out"
+    args = ["--set", "paper5", "--trial", "0", "--sync", "async", "-p", "slowed=1:2"]
+    args += ["--loss", "0.3", "--max-iters", "80", "--out", str(out), "--quiet"]
+    done = subprocess.run(
+        ["bash", str(LOCAL_SH), *args], env=ENV, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    zenoh = json.loads((out / "result.json").read_text())
+    settings = Settings(sync="async", slowed="1:2")
+    sim = simulate(paper_trial("paper5", 0), max_iters=80, settings=settings, loss=LossModel(0.3))
+    lossless = simulate(paper_trial("paper5", 0), max_iters=80, settings=settings)
+    # the premises: robot 1 stepped at about half the others' rate, and the loss mattered
+    steps = [len(tr) - 1 for tr in sim["trajectories"]]
+    assert steps[1] < 0.6 * min(steps[0], steps[2]), steps
+    assert sim["trajectories"] != lossless["trajectories"]
+    assert zenoh["iterations"] == sim["iterations"] and zenoh["all_found"], zenoh["sources"]
+    for key in ("trajectories", "modes", "targets", "sources", "wrmse"):
+        assert zenoh[key] == sim[key], key
