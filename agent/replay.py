@@ -27,12 +27,15 @@ from collections.abc import Mapping
 from typing import Any
 
 from agent.schedule import Schedule
+from swarm.cliutil import RunFailed
 from swarm.link.transport import Transport
 from swarm.wire.messages import ADDRESSED_KINDS, CLOCK, CONSENSUS, PEER_KINDS, Message
 
 
-class ReplayBroken(RuntimeError):
-    """A peer's message did not come: the replay cannot go on (one line)."""
+class ReplayBroken(RunFailed):
+    """A peer's message did not come: the replay cannot go on (one line, exit 1).  A replay
+    needs every robot working, as a simulation does: one that names a message and does not
+    send it stops the run."""
 
 
 def events_of(schedule: Schedule, until: int, exchanges: int) -> dict[int, list[tuple[int, bool]]]:
