@@ -6,11 +6,13 @@
 
 Each team of n robots searches a random map of ``--area`` m^2 per robot (the side is
 sqrt(area n)) with ``--sources`` sources per robot, starting clustered, for ``--iters``
-iterations, in process, BLAS pinned to one thread.  Prints, per size, the median over
+iterations, in process, BLAS pinned to one thread, after one untimed warm-up run, the
+sizes' maps interleaved.  Prints, per size, the median over
 its maps (``--seeds``, and at least ``--robots-in-all`` robots over them: a small team's
 cost varies more from map to map) of the wall time per robot-iteration (the whole in-process swarm's
 wall time over n x iterations: a robot's compute, the bus, the codec) and its ratio to
-the smallest team's; ``--plot FILE`` draws the curve.  ``--profile`` runs one more map
+the smallest team's (each map's figure the least of ``--repeats`` runs of it);
+``--plot FILE`` draws the curve.  ``--profile`` runs one more map
 per size under cProfile and prints the time per robot-iteration of each part of an
 iteration.
 """
@@ -23,6 +25,7 @@ import dataclasses
 import math
 import pstats
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -70,12 +73,16 @@ def team_map(n: int, seed: int, area: float, per_robot: float, spread: bool = Fa
 
 
 def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> float:
-    """Wall seconds per robot-iteration of one run."""
+    """Wall seconds per robot-iteration of one run, the least of ``args.repeats`` runs of
+    it: the run is deterministic, so what differs between its repeats is the machine's
+    noise (a shared host's other tenants), which only ever adds time."""
     scenario = team_map(n, seed, args.area, args.sources, args.spread)
-    started = time.perf_counter()
-    result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=seed)
-    wall = time.perf_counter() - started
-    return wall / (n * result["iterations"])
+    walls = []
+    for _ in range(args.repeats):
+        started = time.perf_counter()
+        result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=seed)
+        walls.append((time.perf_counter() - started) / (n * result["iterations"]))
+    return min(walls)
 
 
 def profile(n: int, args: argparse.Namespace) -> dict[str, float]:
@@ -96,13 +103,31 @@ def profile(n: int, args: argparse.Namespace) -> dict[str, float]:
     return out
 
 
+def positive(text: str) -> int:
+    """An argument that must be a whole number of at least 1."""
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, not {text!r}")
+    return int(text)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--robots", default="5,10,20,50,100", help="team sizes (default %(default)s)")
-    ap.add_argument("--iters", type=int, default=20, help="iterations per run (%(default)s)")
-    ap.add_argument("--seeds", type=int, default=3, help="maps per size, at least (%(default)s)")
+    ap.add_argument("--iters", type=positive, default=20, help="iterations per run (%(default)s)")
     ap.add_argument(
-        "--robots-in-all", type=int, default=100, help="robots over a size's maps (%(default)s)"
+        "--seeds", type=positive, default=3, help="maps per size, at least (%(default)s)"
+    )
+    ap.add_argument(
+        "--robots-in-all",
+        type=positive,
+        default=100,
+        help="robots over a size's maps (%(default)s)",
+    )
+    ap.add_argument(
+        "--repeats",
+        type=positive,
+        default=2,
+        help="runs of each map, the least taken (%(default)s)",
     )
     ap.add_argument("--area", type=float, default=18.0, help="m^2 per robot (%(default)s)")
     ap.add_argument("--sources", type=float, default=0.6, help="sources per robot (%(default)s)")
@@ -119,12 +144,22 @@ def main() -> None:
         print(
             f"{args.policy}, {args.iters} iterations, {args.area:g} m^2 and "
             f"{args.sources:g} sources per robot, median over at least "
-            f"{args.seeds} maps and {args.robots_in_all} robots a size"
+            f"{args.seeds} maps and {args.robots_in_all} robots a size, "
+            f"the least of {args.repeats} runs of each"
             + (", robots starting spread over the map" if args.spread else "")
         )
+        per_robot_iteration(sizes[0], 10_000, args)  # warm-up: imports, caches, allocator
+        maps = {n: max(args.seeds, math.ceil(args.robots_in_all / n)) for n in sizes}
+        # Interleaved, each size's maps spread evenly over the whole run, so that a drift
+        # of the machine's speed (clock, other load) weighs on every size alike.
+        order = sorted(((seed + 0.5) / maps[n], n, seed) for n in sizes for seed in range(maps[n]))
+        times = {}
+        for k, (_, n, seed) in enumerate(order, 1):
+            times[n, seed] = per_robot_iteration(n, seed, args)
+            print(f"\r{k}/{len(order)} runs", end="", file=sys.stderr, flush=True)
+        print(file=sys.stderr)
         for n in sizes:
-            maps = max(args.seeds, math.ceil(args.robots_in_all / n))
-            runs = [per_robot_iteration(n, seed, args) for seed in range(maps)]
+            runs = [times[n, seed] for seed in range(maps[n])]
             medians[n] = statistics.median(runs)
             ratio = medians[n] / medians[sizes[0]]
             side = math.sqrt(args.area * n)
