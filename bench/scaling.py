@@ -7,14 +7,15 @@
 Each team of n robots searches a random map of ``--area`` m^2 per robot (the side is
 sqrt(area n)) with ``--sources`` sources per robot, starting clustered, for ``--iters``
 iterations, in process, BLAS pinned to one thread, after one untimed warm-up run, the
-sizes' maps interleaved.  Prints, per size, the median over
-its maps (``--seeds``, and at least ``--robots-in-all`` robots over them: a small team's
-cost varies more from map to map) of the wall time per robot-iteration (the whole in-process swarm's
-wall time over n x iterations: a robot's compute, the bus, the codec) and its ratio to
-the smallest team's (each map's figure the least of ``--repeats`` runs of it);
-``--plot FILE`` draws the curve.  ``--profile`` runs one more map
-per size under cProfile and prints the time per robot-iteration of each part of an
-iteration.
+sizes' maps interleaved.  Prints, per size, the median over its maps (``--seeds``, and
+at least ``--robots-in-all`` robots over them: a small team's cost varies more from map
+to map) of the wall time per robot-iteration (the whole in-process swarm's wall time
+over n x iterations: a robot's compute, the bus, the codec) and its ratio to the
+smallest team's, and the median of a robot's own compute per iteration
+(``decision_ms``: its waits for the bus left out); each map's figures are the least of
+``--repeats`` runs of it.  ``--plot FILE`` draws the curve.  ``--profile`` runs one
+more map per size under cProfile and prints the time per robot-iteration of each part
+of an iteration.
 """
 
 from __future__ import annotations
@@ -72,17 +73,20 @@ def team_map(n: int, seed: int, area: float, per_robot: float, spread: bool = Fa
     )
 
 
-def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> float:
-    """Wall seconds per robot-iteration of one run, the least of ``args.repeats`` runs of
-    it: the run is deterministic, so what differs between its repeats is the machine's
-    noise (a shared host's other tenants), which only ever adds time."""
+def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> tuple[float, float]:
+    """Wall seconds per robot-iteration of one run, and the median of its robots' own
+    compute per iteration (``decision_ms``: all but their waits for peers and the field),
+    each the least of ``args.repeats`` runs of it: the run is deterministic, so what
+    differs between its repeats is the machine's noise (a shared host's other tenants),
+    which only ever adds time."""
     scenario = team_map(n, seed, args.area, args.sources, args.spread)
-    walls = []
+    walls, decisions = [], []
     for _ in range(args.repeats):
         started = time.perf_counter()
         result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=seed)
         walls.append((time.perf_counter() - started) / (n * result["iterations"]))
-    return min(walls)
+        decisions.append(result["decision_ms_median"] / 1e3)
+    return min(walls), min(decisions)
 
 
 def profile(n: int, args: argparse.Namespace) -> dict[str, float]:
@@ -158,16 +162,19 @@ def main() -> None:
             times[n, seed] = per_robot_iteration(n, seed, args)
             print(f"\r{k}/{len(order)} runs", end="", file=sys.stderr, flush=True)
         print(file=sys.stderr)
+        own: dict[int, float] = {}
         for n in sizes:
-            runs = [times[n, seed] for seed in range(maps[n])]
+            runs = [times[n, seed][0] for seed in range(maps[n])]
             medians[n] = statistics.median(runs)
+            own[n] = statistics.median(times[n, seed][1] for seed in range(maps[n]))
             ratio = medians[n] / medians[sizes[0]]
             side = math.sqrt(args.area * n)
             print(
                 f"{n:4d} robots, {side:5.1f} m map: {1e3 * medians[n]:6.1f} ms per "
                 f"robot-iteration (x{ratio:.2f} of {sizes[0]} robots; {len(runs)} maps: "
                 + ", ".join(f"{1e3 * r:.1f}" for r in runs)
-                + ")",
+                + f"); a robot's own compute {1e3 * own[n]:.1f} ms "
+                f"(x{own[n] / own[sizes[0]]:.2f})",
                 flush=True,
             )
         if args.profile:
