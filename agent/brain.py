@@ -85,7 +85,12 @@ class Brain:
         self.policy = policy
         self.seed = seed
         self.grid = Grid(bounds, self.settings.grid_size)
-        self.dynamics = DoubleIntegrator()
+        top = self.settings.top_step
+        self.dynamics = (
+            DoubleIntegrator()
+            if top is None
+            else DoubleIntegrator(top_step=top, lengths=tuple(map(float, self.grid.extent)))
+        )
         self.mpc = SeekingMPC(self.dynamics, horizon=policy.mpc.horizon, r=policy.mpc.r)
         self.body: Body = body or SimBody(
             robot_id, start, self.grid, transport, self.settings.timeout, self.dynamics

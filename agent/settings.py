@@ -70,6 +70,7 @@ class Settings:
         "staleness": "async: a peer's state or sources older than this many periods are unused",
         "slowed": "async: robots whose control period is slowed, ROBOT:FACTOR,... (e.g. 2:3)",
         "period_spread": "async: the robots' periods spread by up to this share (drifting clocks)",
+        "top_step": "a robot's longest step an iteration, m (none: the authors' uncapped model)",
     }
 
     consensus_rounds: int = 5
@@ -113,6 +114,9 @@ class Settings:
     staleness: float = 3.0
     slowed: str = ""
     period_spread: float = 0.1
+    # a body's top speed in metres; without it the authors' model, whose bounds are on
+    # the unit map, moves a robot L/10 times as far on a map of side L as on 10 m
+    top_step: float | None = None
 
     def __post_init__(self) -> None:
         one_of("settings", "found_rule", self.found_rule, FOUND_RULES)
@@ -140,6 +144,8 @@ class Settings:
             positive("settings", found_radius=self.found_radius)
         if self.gossip_timeout is not None:
             positive("settings", gossip_timeout=self.gossip_timeout)
+        if self.top_step is not None:
+            positive("settings", top_step=self.top_step)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

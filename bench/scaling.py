@@ -3,6 +3,7 @@
     python bench/scaling.py                          # 5, 10, 20, 50, 100 robots
     python bench/scaling.py --robots 5,50 --profile  # and where each robot's time goes
     python bench/scaling.py --robots 5,50 --spread   # the robots starting anywhere on the map
+    python bench/scaling.py --top-step 0.25          # robots of a top speed, on every map
 
 Each team of n robots searches a random map of ``--area`` m^2 per robot (the side is
 sqrt(area n)) with ``--sources`` sources per robot, starting clustered, for ``--iters``
@@ -32,6 +33,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from agent.settings import Settings
 from dias.sim import simulate
 from fieldsim.generate import random_scenario
 
@@ -73,6 +75,11 @@ def team_map(n: int, seed: int, area: float, per_robot: float, spread: bool = Fa
     )
 
 
+def settings(args: argparse.Namespace) -> Settings:
+    """The robots' settings: the defaults, with ``--top-step`` if given."""
+    return Settings(top_step=args.top_step)
+
+
 def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> tuple[float, float]:
     """Wall seconds per robot-iteration of one run, and the median of its robots' own
     compute per iteration (``decision_ms``: all but their waits for peers and the field),
@@ -83,7 +90,9 @@ def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> tuple[fl
     walls, decisions = [], []
     for _ in range(args.repeats):
         started = time.perf_counter()
-        result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=seed)
+        result = simulate(
+            scenario, policy=args.policy, settings=settings(args), max_iters=args.iters, seed=seed
+        )
         walls.append((time.perf_counter() - started) / (n * result["iterations"]))
         decisions.append(result["decision_ms_median"] / 1e3)
     return min(walls), min(decisions)
@@ -94,7 +103,9 @@ def profile(n: int, args: argparse.Namespace) -> dict[str, float]:
     scenario = team_map(n, 1000, args.area, args.sources, args.spread)
     prof = cProfile.Profile()
     prof.enable()
-    result = simulate(scenario, policy=args.policy, max_iters=args.iters, seed=1000)
+    result = simulate(
+        scenario, policy=args.policy, settings=settings(args), max_iters=args.iters, seed=1000
+    )
     prof.disable()
     stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
     per = 1e3 / (n * result["iterations"])
@@ -139,9 +150,17 @@ def main() -> None:
     ap.add_argument(
         "--spread", action="store_true", help="start the robots anywhere on the map, not clustered"
     )
+    ap.add_argument(
+        "--top-step",
+        type=float,
+        metavar="M",
+        help="a robot's longest step an iteration, metres (default: the authors' uncapped model)",
+    )
     ap.add_argument("--profile", action="store_true", help="also where the time goes")
     ap.add_argument("--plot", metavar="FILE", help="draw the curve to FILE (PNG)")
     args = ap.parse_args()
+    if args.top_step is not None and not (math.isfinite(args.top_step) and args.top_step > 0):
+        ap.error(f"--top-step must be a number > 0, not {args.top_step:g}")
     sizes = [int(x) for x in args.robots.split(",")]
     medians: dict[int, float] = {}
     with threadpool_limits(limits=1):
@@ -151,6 +170,7 @@ def main() -> None:
             f"{args.seeds} maps and {args.robots_in_all} robots a size, "
             f"the least of {args.repeats} runs of each"
             + (", robots starting spread over the map" if args.spread else "")
+            + (f", steps of at most {args.top_step:g} m" if args.top_step else "")
         )
         per_robot_iteration(sizes[0], 10_000, args)  # warm-up: imports, caches, allocator
         maps = {n: max(args.seeds, math.ceil(args.robots_in_all / n)) for n in sizes}

@@ -7,12 +7,16 @@ State ``s = (px, py, vx, vy)``; one Euler step of length ``dt`` is
     p <- p + dt * velocity_gain * v      (uses the OLD velocity)
     v <- v + dt * u
 
-with the control bounded by ``||u||_2 <= u_max``. Velocity is deliberately
-not capped, matching the authors' model.
+with the control bounded by ``||u||_2 <= u_max``. Velocity is not capped by
+default, matching the authors' model; ``top_step`` caps it in metres, a body's
+top speed. Every bound but that one is in unit-map units, so on a map of side L
+the uncapped robot moves L/10 times as far as on the paper's 10 m map
+(docs/scaling.md).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +29,8 @@ class DoubleIntegrator:
     dt: float = 0.1
     velocity_gain: float = 0.8
     u_max: float = 1.0
+    top_step: float = math.inf  # the longest step, metres (on a map of ``lengths``)
+    lengths: tuple[float, float] = (10.0, 10.0)  # the map's sides, metres
 
     @property
     def A(self) -> np.ndarray:
@@ -66,6 +72,13 @@ class DoubleIntegrator:
         v = s[2:]
         p_next = p + self.dt * self.velocity_gain * v
         v_next = v + self.dt * u
+        if self.top_step < math.inf:
+            scale = self.dt * self.velocity_gain
+            metres = scale * float(
+                np.hypot(self.lengths[0] * v_next[0], self.lengths[1] * v_next[1])
+            )
+            if metres > self.top_step:
+                v_next = v_next * (self.top_step / metres)
         return np.concatenate((p_next, v_next))
 
     @staticmethod
