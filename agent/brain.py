@@ -85,12 +85,7 @@ class Brain:
         self.policy = policy
         self.seed = seed
         self.grid = Grid(bounds, self.settings.grid_size)
-        top = self.settings.top_step
-        self.dynamics = (
-            DoubleIntegrator()
-            if top is None
-            else DoubleIntegrator(top_step=top, lengths=tuple(map(float, self.grid.extent)))
-        )
+        self.dynamics = DoubleIntegrator.on_map(self.grid.extent, self.settings.top_step)
         self.mpc = SeekingMPC(self.dynamics, horizon=policy.mpc.horizon, r=policy.mpc.r)
         self.body: Body = body or SimBody(
             robot_id, start, self.grid, transport, self.settings.timeout, self.dynamics

@@ -32,6 +32,14 @@ class DoubleIntegrator:
     top_step: float = math.inf  # the longest step, metres (on a map of ``lengths``)
     lengths: tuple[float, float] = (10.0, 10.0)  # the map's sides, metres
 
+    @classmethod
+    def on_map(cls, extent: np.ndarray, top_step: float | None) -> DoubleIntegrator:
+        """The authors' model, with no step longer than ``top_step`` metres (None: uncapped)
+        on a map of sides ``extent``."""
+        if top_step is None:
+            return cls()
+        return cls(top_step=top_step, lengths=(float(extent[0]), float(extent[1])))
+
     @property
     def A(self) -> np.ndarray:
         """State matrix; position integrates the old velocity scaled by the gain."""
