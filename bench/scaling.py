@@ -36,6 +36,7 @@ from threadpoolctl import threadpool_limits
 from agent.settings import Settings
 from dias.sim import simulate
 from fieldsim.generate import random_scenario
+from swarm.cliutil import number
 
 PARTS = {
     "GP fit": "gp.py:fit",
@@ -125,9 +126,16 @@ def positive(text: str) -> int:
     return int(text)
 
 
+def sizes_of(text: str) -> list[int]:
+    """``--robots``: team sizes, whole numbers of at least 1, comma separated."""
+    return [positive(item.strip()) for item in text.split(",")]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--robots", default="5,10,20,50,100", help="team sizes (default %(default)s)")
+    ap.add_argument(
+        "--robots", type=sizes_of, default="5,10,20,50,100", help="team sizes (default %(default)s)"
+    )
     ap.add_argument("--iters", type=positive, default=20, help="iterations per run (%(default)s)")
     ap.add_argument(
         "--seeds", type=positive, default=3, help="maps per size, at least (%(default)s)"
@@ -144,24 +152,29 @@ def main() -> None:
         default=2,
         help="runs of each map, the least taken (%(default)s)",
     )
-    ap.add_argument("--area", type=float, default=18.0, help="m^2 per robot (%(default)s)")
-    ap.add_argument("--sources", type=float, default=0.6, help="sources per robot (%(default)s)")
+    ap.add_argument(
+        "--area", type=number(0.0, above=True), default=18.0, help="m^2 per robot (%(default)s)"
+    )
+    ap.add_argument(
+        "--sources",
+        type=number(0.0, above=True),
+        default=0.6,
+        help="sources per robot (%(default)s)",
+    )
     ap.add_argument("--policy", default="dias")
     ap.add_argument(
         "--spread", action="store_true", help="start the robots anywhere on the map, not clustered"
     )
     ap.add_argument(
         "--top-step",
-        type=float,
+        type=number(0.0, above=True),
         metavar="M",
         help="a robot's longest step an iteration, metres (default: the authors' uncapped model)",
     )
     ap.add_argument("--profile", action="store_true", help="also where the time goes")
     ap.add_argument("--plot", metavar="FILE", help="draw the curve to FILE (PNG)")
     args = ap.parse_args()
-    if args.top_step is not None and not (math.isfinite(args.top_step) and args.top_step > 0):
-        ap.error(f"--top-step must be a number > 0, not {args.top_step:g}")
-    sizes = [int(x) for x in args.robots.split(",")]
+    sizes = args.robots
     medians: dict[int, float] = {}
     with threadpool_limits(limits=1):
         print(
