@@ -222,9 +222,9 @@ class Brain:
                 pos = np.array([self.positions[i] for i in ids])
                 pts = self.samples.X[own]
                 owner = np.array(ids)[np.argmin(((pts[:, None, :] - pos[None]) ** 2).sum(-1), 1)]
-                due = {j: own[owner == j] for j in peers}
+                due = {j: own[owner == j] for j in set(owner.tolist()) & set(peers)}
         outgoing: list[tuple[int, int]] = []  # (peer, sample index), by peer
-        for j in peers:
+        for j in sorted(due):
             sent = self.samples.sent.setdefault(j, set())
             fresh = [int(i) for i in due[j] if int(i) not in sent]
             sent.update(fresh)

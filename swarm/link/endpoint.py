@@ -130,6 +130,8 @@ class Endpoint:
         """The live robots that take part in iteration ``t``: every live one, except that a
         robot once lost (:meth:`lost`) takes part again only from the iteration its ``join``
         message names, so that no robot waits for a restarted peer before it is in step."""
+        if not self._joins:  # nobody was ever lost: every live robot (read several times a phase)
+            return self.alive()
         return frozenset(j for j in self.alive() if self._joins.get(j, 0) <= t)
 
     def lost(self, robot: int) -> None:

@@ -53,6 +53,7 @@ class MemoryBus:
         self._observers: list[Observer] = list(observers)
         self._dead: set[int] = set()
         self._left: dict[int, int] = {}  # robot -> the last iteration it ran
+        self._alive = frozenset(range(n_robots))  # kept, not rebuilt: read many times a phase
         self._endpoints = [MemoryTransport(self, i, window) for i in range(n_robots)]
 
     def endpoint(self, robot_id: int) -> MemoryTransport:
@@ -79,6 +80,7 @@ class MemoryBus:
         and hearing everything from now on; its peers count it in once it joins."""
         self._dead.discard(robot_id)
         self._left.pop(robot_id, None)
+        self._alive = self._alive | {robot_id}
         old = self._endpoints[robot_id]
         self._endpoints[robot_id] = MemoryTransport(self, robot_id, old.inbox.window)
         return self._endpoints[robot_id]
@@ -89,11 +91,12 @@ class MemoryBus:
         by then).  What its peers send for ``last_t`` still reaches it, whoever finished
         first, so its counters do not depend on the order the robots finish in."""
         self._left[robot_id] = min(last_t, self._left.get(robot_id, last_t))
+        self._alive = self._alive - {robot_id}
         for ep in self._endpoints:
             ep.inbox.wake()
 
     def alive(self) -> frozenset[int]:
-        return frozenset(range(self.n_robots)) - set(self._left)
+        return self._alive
 
     def is_alive(self, robot_id: int) -> bool:
         return robot_id not in self._dead
