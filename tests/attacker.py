@@ -20,10 +20,6 @@ seconds at most:
 
 then writes what it saw to the report (JSON): how many detect replies named a source,
 whether the scenario or the status reached it, and how many messages it sent.
-
-With ``--lie`` it does only what remains possible to a certificate's holder: lie in its own
-name.  As robot 1 it hands robots 0 and 2, ahead of the genuine robot 1, samples of a strong
-false source at a random place, every iteration.
 """
 
 from __future__ import annotations
@@ -219,36 +215,6 @@ def attack(args: argparse.Namespace) -> dict:
     return seen
 
 
-def lie(args: argparse.Namespace) -> dict:
-    """Robot 1's false samples, in its own name, for the iterations it sees coming."""
-    run, me = args.run, int(args.identity.removeprefix("robot-"))
-    session = zenoh.open(_config(args))
-    latest = [0]
-    sent = 0
-
-    def on_state(sample: zenoh.Sample) -> None:
-        with contextlib.suppress(InvalidMessage):
-            latest[0] = max(latest[0], decode(sample.payload.to_bytes()).t)
-
-    sub = session.declare_subscriber(
-        keys.subscription(run, "state"), on_state, allowed_origin=zenoh.Locality.REMOTE
-    )
-    rng = np.random.default_rng(1)
-    deadline = time.monotonic() + args.duration
-    while time.monotonic() < deadline:
-        t = latest[0]
-        for ahead in (1, 2):
-            points = [tuple(float(v) for v in rng.uniform(0.5, 9.5, 2)) for _ in (0, 2)]
-            body = {"points": points, "values": [1.0, 1.0], "owners": [0, 2]}
-            msg = Message("samples", me, t + ahead, body=body)
-            session.put(keys.topic(run, msg), encode(msg))
-            sent += 1
-        time.sleep(0.01)
-    sub.undeclare()
-    session.close()
-    return {"sent": sent}
-
-
 def main() -> int:
     p = argparse.ArgumentParser(prog="attacker", description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True)
@@ -259,11 +225,10 @@ def main() -> int:
     p.add_argument("--duration", type=float, default=10.0)
     p.add_argument("--until", type=Path, help="stop once this file exists")
     p.add_argument("--report", type=Path, required=True)
-    p.add_argument("--lie", action="store_true", help="only lie in its own name (see above)")
     args = p.parse_args()
     if not math.isfinite(args.duration):
         return 2
-    args.report.write_text(json.dumps(lie(args) if args.lie else attack(args)))
+    args.report.write_text(json.dumps(attack(args)))
     return 0
 
 
