@@ -9,17 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
-from threadpoolctl import threadpool_limits
 
 from agent.control.basis import CosineBasis, density_coefficients
 from agent.estimate.grid import Grid
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _single_blas_thread():
-    """Small problems: BLAS threads only add contention on a busy 2-core machine."""
-    with threadpool_limits(limits=1):
-        yield
 
 
 def _gauss_legendre_2d(lengths: tuple[float, float], nodes: int = 60):

@@ -14,16 +14,8 @@ import pytest
 from paths import DATA
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
-from threadpoolctl import threadpool_limits
 
 from agent.estimate.gp import GaussianProcess, GPSettings
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _single_blas_thread():
-    """Small problems: BLAS threads only add contention on a busy 2-core machine."""
-    with threadpool_limits(limits=1):
-        yield
 
 
 def _smooth(X: np.ndarray) -> np.ndarray:
