@@ -10,6 +10,12 @@ so a hostile or far-future message cannot bloat it or move the picture.
 A frame t is complete when every robot expected at t has published its estimate for t; a
 robot that is two iterations behind the swarm is taken as lost and the frame goes out
 without it.  The frames depend only on the messages' contents, not on their arrival order.
+
+In an asynchronous run (``--sync async``) a message's time is a tick, ten to an iteration
+(agent.schedule): iteration t's frame shows each robot's latest step by the end of t, as
+the run's scoring does (dias.metrics), and goes out once every robot has stepped in t or
+later, or the swarm is two iterations ahead; a slowed robot that did not step in t is
+shown where its last step left it, not lost.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import numpy as np
 
 from agent.estimate.grid import Grid
 from agent.runinfo import RunInputs, agreed_inputs
+from agent.schedule import ticks_per_iteration
 from dias.metrics import Estimate, stitch, wrmse
 from dias.sim import effective_scenario
 from fieldsim.scenario import Scenario, ScenarioError
@@ -122,6 +129,9 @@ class Scene:
     _finished: set[int] = field(default_factory=set, init=False)
     # robots that said every source is found
     _done: set[int] = field(default_factory=set, init=False)
+    _ticks: int = field(default=1, init=False)  # message times an iteration (async: TICKS)
+    _tick_of: dict[tuple[int, int], int] = field(default_factory=dict, init=False)
+    _latest: dict[int, Estimate] = field(default_factory=dict, init=False)  # async: by robot
 
     @property
     def iterations(self) -> int:
@@ -158,7 +168,11 @@ class Scene:
         if msg.kind == RUN:
             return self._run_event(msg, events)
         s = self.setting
-        if s is None or not 0 <= msg.sender < s.inputs.n_robots or msg.t > s.inputs.max_iters:
+        if (
+            s is None
+            or not 0 <= msg.sender < s.inputs.n_robots
+            or msg.t > s.inputs.max_iters * self._ticks
+        ):
             return False
         msg = validate(msg, bounds=s.scenario.map, n_robots=s.inputs.n_robots)
         if msg.kind == ESTIMATE:
@@ -207,14 +221,21 @@ class Scene:
         sc = effective_scenario(scenario.with_robots(n), inputs.settings)
         grid = Grid(sc.map, inputs.settings.grid_size)
         self.setting = Setting(sc, inputs, grid, sc.field()(grid.points))
+        self._ticks = ticks_per_iteration(inputs.settings.sync)
         self._trails = {r: [tuple(map(float, sc.robot_starts[r]))] for r in range(n)}
 
     def _estimate(self, msg: Message, s: Setting) -> bool:
-        if not self._next <= msg.t <= self._next + LAG:
+        t = msg.t // self._ticks
+        if not self._next <= t <= self._next + LAG:
             return False
-        at = self._pending.setdefault(msg.t, {})
-        if msg.sender in at:
+        at = self._pending.setdefault(t, {})
+        if self._ticks == 1 and msg.sender in at:
             return False
+        if self._ticks > 1:  # a robot may step twice in an iteration: the later step counts
+            tick = self._tick_of.get((t, msg.sender), -1)
+            if msg.t <= tick:
+                return msg.t < tick  # an earlier step is believed and superseded; a repeat not
+            self._tick_of[t, msg.sender] = msg.t
         at[msg.sender] = Estimate.of(msg, s.grid)
         return True
 
@@ -223,12 +244,12 @@ class Scene:
         for i, p in zip(msg.body["ids"], msg.body["positions"], strict=True):
             if not self.setting.scenario.is_source(i, p):  # made up, or not where it is
                 continue
-            prev = self._declared.get(int(i))
-            if prev is None or (msg.t, msg.sender) < prev[:2]:
-                self._declared[int(i)] = (msg.t, msg.sender, (float(p[0]), float(p[1])))
+            prev, t = self._declared.get(int(i)), msg.t // self._ticks
+            if prev is None or (t, msg.sender) < prev[:2]:
+                self._declared[int(i)] = (t, msg.sender, (float(p[0]), float(p[1])))
             if prev is None:
                 where = f"({p[0]:.2f}, {p[1]:.2f})"
-                text = f"declares source {i} at {where} in iteration {msg.t + 1}"
+                text = f"declares source {i} at {where} in iteration {t + 1}"
                 events.append(_event("declare", msg.sender, text))
         if msg.body.get("done") and msg.sender not in self._done:
             self._done.add(msg.sender)
@@ -247,9 +268,11 @@ class Scene:
         while self.setting is not None and self._pending:
             at = self._pending.get(self._next, {})
             ahead = max(self._pending) >= self._next + LAG
-            if not (flush or ahead or (at and self._expected(self._next) <= set(at))):
+            if not (flush or ahead or (at and self._expected(self._next) <= self._heard(at))):
                 break
             self._pending.pop(self._next, None)
+            for r in at:
+                self._tick_of.pop((self._next, r), None)
             if at:  # else the recorder heard nothing of this iteration
                 frame = self._frame(self._next, at)
                 frames.append(frame)
@@ -260,9 +283,19 @@ class Scene:
             self._next += 1
         return frames
 
+    def _heard(self, at: dict[int, Estimate]) -> set[int]:
+        """The robots whose estimate for the frame being built is known: those of ``at``,
+        and in an async run also those that have stepped in a later iteration."""
+        if self._ticks == 1:
+            return set(at)
+        return set(at).union(*(self._pending[k] for k in self._pending if k > self._next))
+
     def _frame(self, t: int, at: dict[int, Estimate]) -> Frame:
         s = self.setting
         assert s is not None
+        if self._ticks > 1:  # each robot's latest step by the end of t
+            self._latest.update(at)
+            at = dict(self._latest)
         lost = tuple(sorted(self._expected(t) - set(at)))
         self._lost.update(lost)
         self._lost.difference_update(at)

@@ -160,6 +160,38 @@ def test_a_robot_repeating_its_start_or_join_adds_no_line_to_the_progress(run) -
     assert out.getvalue().count("swarm formed") == 1 and out.getvalue().count("rejoins") == 1
 
 
+def test_an_asynchronous_run_is_one_frame_an_iteration_with_every_robot() -> None:
+    """An async run's messages carry ticks, ten to an iteration, and robot 2 steps at a
+    third of the others' rate: one frame per iteration, each robot at its latest step, none
+    lost, nothing dropped, the WRMSE the run's scoring gives (dias.metrics), and the
+    recorder's progress (deploy/local.sh's) says iterations, as dias-sim's does."""
+    import io
+
+    from agent.settings import Settings
+    from dias.progress import SceneProgress
+
+    scenario, messages = paper_trial("paper3", 0), []
+    settings = Settings(sync="async", slowed="2:3")
+    result = simulate(scenario, max_iters=ITERS, settings=settings, recorder=messages.append)
+    steps = [len(trail) - 1 for trail in result["trajectories"]]
+    assert max(m.t for m in messages) > 5 * ITERS and steps[2] < 0.5 * steps[0]  # premises
+    name, out = run_name(scenario, 0), io.StringIO()
+    scene, progress = Scene(name), SceneProgress("dias-recorder", file=out, bar=False)
+    frames, events = [], []
+    for key, msg in _keyed(name, messages):
+        got = scene.feed(key, msg)
+        progress(scene, *got)
+        frames += got[0]
+        events += got[1]
+    frames += scene.close()[0]
+    progress.close()
+    assert [f.t for f in frames] == list(range(ITERS)) and scene.dropped == 0
+    assert all(sorted(f.robots) == [0, 1, 2] and not f.lost for f in frames)
+    assert not [e for e in events if e.kind == "lost"]
+    assert [f.wrmse for f in frames] == result["wrmse"]
+    assert f"done: {ITERS} iterations" in out.getvalue(), out.getvalue()
+
+
 def test_the_front_serves_the_page_and_nothing_else() -> None:
     view = LiveView("127.0.0.1", free_port())
     try:
