@@ -12,9 +12,10 @@ sizes' maps interleaved.  Prints, per size, the median over its maps (``--seeds`
 at least ``--robots-in-all`` robots over them: a small team's cost varies more from map
 to map) of the wall time per robot-iteration (the whole in-process swarm's wall time
 over n x iterations: a robot's compute, the bus, the codec) and its ratio to the
-smallest team's, and the median of a robot's own compute per iteration
-(``decision_ms``: its waits for the bus left out); each map's figures are the least of
-``--repeats`` runs of it.  ``--plot FILE`` draws the curve.  ``--profile`` runs one
+smallest team's, split into a robot's own compute (the mean ``decision_ms``: its
+computing, its waits for the bus left out) and the rest (publishing, filing and
+collecting messages, the field's answers, the event loop); each map's figures are the
+least of ``--repeats`` runs of it.  ``--plot FILE`` draws the curves.  ``--profile`` runs one
 more map per size under cProfile and prints the time per robot-iteration of each part
 of an iteration.
 """
@@ -82,9 +83,9 @@ def settings(args: argparse.Namespace) -> Settings:
 
 
 def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> tuple[float, float]:
-    """Wall seconds per robot-iteration of one run, and the median of its robots' own
-    compute per iteration (``decision_ms``: all but their waits for peers and the field),
-    each the least of ``args.repeats`` runs of it: the run is deterministic, so what
+    """Wall seconds per robot-iteration of one run, and its robots' mean own compute per
+    iteration (``decision_ms``: all but their waits for peers and the field), each the
+    least of ``args.repeats`` runs of it: the run is deterministic, so what
     differs between its repeats is the machine's noise (a shared host's other tenants),
     which only ever adds time."""
     scenario = team_map(n, seed, args.area, args.sources, args.spread)
@@ -95,7 +96,8 @@ def per_robot_iteration(n: int, seed: int, args: argparse.Namespace) -> tuple[fl
             scenario, policy=args.policy, settings=settings(args), max_iters=args.iters, seed=seed
         )
         walls.append((time.perf_counter() - started) / (n * result["iterations"]))
-        decisions.append(result["decision_ms_median"] / 1e3)
+        own = [ms for robot in result["timing"]["decision_ms"] for ms in robot]
+        decisions.append(statistics.fmean(own) / 1e3)
     return min(walls), min(decisions)
 
 
@@ -195,19 +197,21 @@ def main() -> None:
             times[n, seed] = per_robot_iteration(n, seed, args)
             print(f"\r{k}/{len(order)} runs", end="", file=sys.stderr, flush=True)
         print(file=sys.stderr)
-        own: dict[int, float] = {}
+        own: dict[int, float] = {}  # a robot's own compute, the median over the maps
         for n in sizes:
             runs = [times[n, seed][0] for seed in range(maps[n])]
             medians[n] = statistics.median(runs)
             own[n] = statistics.median(times[n, seed][1] for seed in range(maps[n]))
-            ratio = medians[n] / medians[sizes[0]]
+            rest = {k: medians[k] - own[k] for k in (n, sizes[0])}
             side = math.sqrt(args.area * n)
             print(
                 f"{n:4d} robots, {side:5.1f} m map: {1e3 * medians[n]:6.1f} ms per "
-                f"robot-iteration (x{ratio:.2f} of {sizes[0]} robots; {len(runs)} maps: "
+                f"robot-iteration (x{medians[n] / medians[sizes[0]]:.2f} of {sizes[0]} "
+                f"robots; {len(runs)} maps: "
                 + ", ".join(f"{1e3 * r:.1f}" for r in runs)
                 + f"); a robot's own compute {1e3 * own[n]:.1f} ms "
-                f"(x{own[n] / own[sizes[0]]:.2f})",
+                f"(x{own[n] / own[sizes[0]]:.2f}), the rest {1e3 * rest[n]:.1f} ms "
+                f"(x{rest[n] / rest[sizes[0]]:.2f})",
                 flush=True,
             )
         if args.profile:
@@ -217,10 +221,10 @@ def main() -> None:
             for part in [*PARTS, "total"]:
                 print(f"{part:26s}" + "".join(f"{table[n][part]:9.2f}" for n in sizes))
     if args.plot:
-        plot(medians, args)
+        plot(medians, own, args)
 
 
-def plot(medians: dict[int, float], args: argparse.Namespace) -> None:
+def plot(medians: dict[int, float], own: dict[int, float], args: argparse.Namespace) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -228,12 +232,14 @@ def plot(medians: dict[int, float], args: argparse.Namespace) -> None:
 
     sizes = sorted(medians)
     fig, ax = plt.subplots(figsize=(5, 3.2))
-    ax.plot(sizes, [1e3 * medians[n] for n in sizes], "o-")
+    ax.plot(sizes, [1e3 * medians[n] for n in sizes], "o-", label="wall")
+    ax.plot(sizes, [1e3 * own[n] for n in sizes], "s--", label="a robot's own compute")
+    ax.legend(fontsize=8)
     ax.set_xscale("log")
     ax.set_xticks(sizes, [str(n) for n in sizes])
     ax.set_ylim(bottom=0)
     ax.set_xlabel(f"robots (map side sqrt({args.area:g} n) m)")
-    ax.set_ylabel("wall ms per robot-iteration")
+    ax.set_ylabel("ms per robot-iteration")
     ax.set_title(f"{args.policy}, in process, one BLAS thread", fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()
