@@ -240,7 +240,8 @@ def plot(medians: dict[int, float], own: dict[int, float], args: argparse.Namesp
     ax.set_ylim(bottom=0)
     ax.set_xlabel(f"robots (map side sqrt({args.area:g} n) m)")
     ax.set_ylabel("ms per robot-iteration")
-    ax.set_title(f"{args.policy}, in process, one BLAS thread", fontsize=9)
+    speed = f", steps of at most {args.top_step:g} m" if args.top_step else ""
+    ax.set_title(f"{args.policy}, in process, one BLAS thread{speed}", fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(args.plot, dpi=120)
