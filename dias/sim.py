@@ -10,11 +10,9 @@ BLAS is pinned to one thread so that the linear algebra is reproducible too.
 from __future__ import annotations
 
 import asyncio
-import contextlib
-import gc
 import re
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
 from threadpoolctl import threadpool_limits
 
@@ -140,11 +138,10 @@ async def run_swarm(
             recorder(start_event(i, inputs))
     started = time.perf_counter()
 
-    with _few_collections():
-        if lockstep:
-            final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, brain)
-        else:
-            final = await _run_async(brains, schedule, max_iters, bus)  # type: ignore[arg-type]
+    if lockstep:
+        final = await _run_all(brains, max_iters, bus, kills or {}, restarts or {}, brain)
+    else:
+        final = await _run_async(brains, schedule, max_iters, bus)  # type: ignore[arg-type]
     for i in range(n):
         if not bus.is_alive(i):
             continue  # killed: a dead process reports nothing
@@ -156,31 +153,6 @@ async def run_swarm(
     result = assemble_result(log, scenario, inputs)
     result["timing"]["wall_s"] = time.perf_counter() - started
     return result, log
-
-
-YOUNG = 20_000
-"""Allocations between the collector's young collections during a run (Python's default:
-700)."""
-
-
-@contextlib.contextmanager
-def _few_collections() -> Iterator[None]:
-    """The objects made before the run out of the cyclic collector's sight, and its young
-    collections rarer, for the run; the process's own setting restored after.  In process all
-    n robots' objects share one heap, which each collection walks, where a robot process has
-    only its own: at 50 robots it cost 13-17 % of the wall time, at 5 robots 1-2 %
-    (docs/scaling.md).  What a run computes does not depend on it."""
-    threshold = gc.get_threshold()
-    freeze = gc.get_freeze_count() == 0  # a caller that froze objects itself keeps them so
-    if freeze:
-        gc.freeze()
-    gc.set_threshold(threshold[0] and max(YOUNG, threshold[0]), *threshold[1:])  # 0: off
-    try:
-        yield
-    finally:
-        gc.set_threshold(*threshold)
-        if freeze:
-            gc.unfreeze()
 
 
 async def _run_all(

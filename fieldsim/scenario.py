@@ -42,8 +42,8 @@ _REQUIRED = ("map", "noise_std", "found_radius", "sources", "robot_starts")
 
 
 MAX_ROBOTS = 128
-"""Largest team: measured to 100 robots (in process a robot-iteration costs 10.6-13.7 ms there,
-8.3-8.7 ms with 5 robots: bench/scaling.py, docs/scaling.md); as processes every robot is
+"""Largest team: measured to 100 robots (in process a robot-iteration costs 11.6 ms there,
+6.9 ms with 5 robots: bench/scaling.py, docs/scaling.md); as processes every robot is
 one, so a machine holds as many as its cores keep up with."""
 MAX_NOISE = 1e3
 """Largest noise_std: the field's values are O(1); far larger noise overflows to inf."""

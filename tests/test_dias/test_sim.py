@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import asyncio
-import gc
 import random
 
 import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from dias.sim import YOUNG, run_swarm, simulate
+from dias.sim import run_swarm, simulate
 from fieldsim import paper_trial
 from swarm.link.loss import LossModel
 from swarm.link.memory import MemoryTransport
@@ -141,25 +140,3 @@ def test_a_declaration_counts_only_where_its_source_is() -> None:
     scored = log.result(scenario, 60)
     assert honest["iterations"] > 1 and scored["sources"] == honest["sources"]
     assert scored["iterations"] == honest["iterations"]
-
-
-def test_a_run_leaves_the_collector_of_its_process_as_it_found_it() -> None:
-    """During a run the objects made before it are frozen and young collections rarer
-    (dias.sim._few_collections); after it both are as they were, and a caller's own freeze
-    is left alone."""
-    before, during = gc.get_threshold(), set()
-
-    def record(msg) -> None:  # the messages of the run, not the events before and after it
-        if msg.kind != "run":
-            during.add((gc.get_threshold()[0], gc.get_freeze_count() > 0))
-
-    simulate(paper_trial("paper3", 0), max_iters=2, recorder=record)
-    assert during == {(max(YOUNG, before[0]), True)}  # the premise: it was in force
-    assert gc.get_threshold() == before and gc.get_freeze_count() == 0
-    gc.freeze()
-    try:
-        frozen = gc.get_freeze_count()
-        simulate(paper_trial("paper3", 0), max_iters=2)
-        assert gc.get_freeze_count() == frozen and gc.get_threshold() == before
-    finally:
-        gc.unfreeze()
