@@ -26,7 +26,7 @@ from scaling import positive, sizes_of, team_map
 from agent.estimate import gp
 from agent.settings import Settings
 from dias.sim import simulate
-from fieldsim import SETS, paper_trial
+from fieldsim import SETS, n_trials, paper_trial
 from swarm.cliutil import number
 
 
@@ -74,6 +74,9 @@ def main() -> None:
     ap.add_argument("--trials", type=positive, default=4, help="trials a set (%(default)s)")
     args = ap.parse_args()
     if args.sets:
+        for name in args.sets:
+            if args.trials > n_trials(name):
+                ap.error(f"--trials: {name} has {n_trials(name)} trials, not {args.trials}")
         whole_runs(args.sets, args.trials, Settings(top_step=args.top_step))
         return
     fitted: list[int] = []

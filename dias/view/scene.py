@@ -129,9 +129,13 @@ class Scene:
     _finished: set[int] = field(default_factory=set, init=False)
     # robots that said every source is found
     _done: set[int] = field(default_factory=set, init=False)
-    _ticks: int = field(default=1, init=False)  # message times an iteration (async: TICKS)
     _tick_of: dict[tuple[int, int], int] = field(default_factory=dict, init=False)
     _latest: dict[int, Estimate] = field(default_factory=dict, init=False)  # async: by robot
+
+    @property
+    def _ticks(self) -> int:
+        """Message times an iteration: 1, or an async run's ticks (agent.schedule)."""
+        return 1 if self.setting is None else ticks_per_iteration(self.setting.inputs.settings.sync)
 
     @property
     def iterations(self) -> int:
@@ -221,7 +225,6 @@ class Scene:
         sc = effective_scenario(scenario.with_robots(n), inputs.settings)
         grid = Grid(sc.map, inputs.settings.grid_size)
         self.setting = Setting(sc, inputs, grid, sc.field()(grid.points))
-        self._ticks = ticks_per_iteration(inputs.settings.sync)
         self._trails = {r: [tuple(map(float, sc.robot_starts[r]))] for r in range(n)}
 
     def _estimate(self, msg: Message, s: Setting) -> bool:

@@ -89,7 +89,6 @@ class LossModel:
                 )
             object.__setattr__(self, "outage", out)
         object.__setattr__(self, "_chains", {})
-        object.__setattr__(self, "_active", self.active)  # keep() reads it for every message
 
     @property
     def active(self) -> bool:
@@ -142,7 +141,7 @@ class LossModel:
         exactly representable ``p * 2^64``), so p=0 keeps everything and p=1 drops
         everything of the lossy kinds.
         """
-        if not self._active or kind not in self.kinds:  # type: ignore[attr-defined]
+        if kind not in self.kinds or not self.active:
             return True
         if self.outage is not None:
             a, b, t0, t1 = self.outage
